@@ -1,0 +1,39 @@
+"""Write to a temporary file beside the target, then rename: readers never see a half-written file."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+import msgspec
+
+
+@contextlib.contextmanager
+def atomic_path(target: str | Path):
+    """Yield a temporary path in the target's folder; on success it replaces the target atomically."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_bytes(target: str | Path, data: bytes) -> None:
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(data)
+
+
+def write_json(target: str | Path, obj, indent: int = 1) -> None:
+    """JSON with stable key order (insertion order) and a trailing newline."""
+    data = msgspec.json.encode(obj)
+    if indent >= 0:
+        data = msgspec.json.format(data, indent=indent)
+    write_bytes(target, data + b"\n")

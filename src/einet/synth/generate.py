@@ -1,0 +1,134 @@
+"""`einet synth`: write a complete nuScenes-format dataset of the synthetic world.
+
+Layout written (the devkit's): `v1.0-<name>/*.json` (13 tables), `maps/<token>.png`,
+`samples/LIDAR_TOP/*.pcd.bin`, `samples/CAM_*/*.jpg`, plus `einet_synth.json` describing how it was made.
+Same preset and seed give the same bytes. Tables are written last, into a temporary folder renamed into
+place, so an interrupted run never leaves a dataset that looks complete.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import os
+import shutil
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import msgspec
+from PIL import Image
+from tqdm import tqdm
+
+from ..io import write_bytes, write_json
+from ..nuscenes.schema import TABLES
+from .plan import LogPlan, location_city, make_token, plan_location
+from .presets import WorldPreset, get_preset
+from .records import log_tables, static_tables
+from .render import render_log, road_mask
+
+MANIFEST = "einet_synth.json"
+
+
+def plan_world(preset: WorldPreset, seed: int):
+    """(city, logs) per location, in location order."""
+    world, scene_number = [], 1
+    for li in range(len(preset.locations)):
+        city = location_city(preset, seed, li)
+        logs = plan_location(preset, seed, li, city, scene_number)
+        scene_number += sum(len(log.scenes) for log in logs)
+        world.append((city, logs))
+    return world
+
+
+def _render_task(preset: WorldPreset, seed: int, location_index: int, log_index: int, dataroot: str) -> tuple[int, int]:
+    city = location_city(preset, seed, location_index)
+    log = plan_location(preset, seed, location_index, city, 0)[log_index]
+    rays = render_log(preset, seed, city, log, Path(dataroot))
+    return sum(len(s.sample_tokens) for s in log.scenes), rays
+
+
+def existing_manifest(out: Path) -> dict | None:
+    path = out / MANIFEST
+    if not path.is_file():
+        return None
+    return msgspec.json.decode(path.read_bytes())
+
+
+def generate(out: str | Path, preset: str = "tiny", seed: int = 0, metadata_only: bool = False,
+             workers: int = 1, force: bool = False, progress: bool = True, **overrides) -> dict:
+    """Generate the world into `out` and return its manifest; reuses an identical existing world."""
+    out = Path(out)
+    world_preset = get_preset(preset, **overrides)
+    if preset == "trainval" and not metadata_only:
+        raise ValueError("the trainval-scale world is metadata-only: pass metadata_only=True (--metadata-only)")
+    wanted = {"preset": preset, "seed": seed, "metadata_only": metadata_only,
+              "config": msgspec.to_builtins(dataclasses.asdict(world_preset))}
+    old = existing_manifest(out)
+    if old is not None and not force and all(old.get(k) == v for k, v in wanted.items()):
+        return old
+    if old is not None:  # a different world was here: start clean so no stale file survives
+        for sub in ("samples", "maps", world_preset.version):
+            shutil.rmtree(out / sub, ignore_errors=True)
+        (out / MANIFEST).unlink()
+    started = time.perf_counter()
+    world = plan_world(world_preset, seed)
+    frames, rays = 0, 0
+    if not metadata_only:
+        frames, rays = _render_all(world_preset, seed, world, out, workers, progress)
+    _write_tables(world_preset, seed, world, out)
+    n_keyframes = sum(len(s.sample_tokens) for _, logs in world for log in logs for s in log.scenes)
+    seconds = time.perf_counter() - started
+    manifest = {**wanted, "version": world_preset.version, "locations": list(world_preset.locations),
+                "logs": sum(len(logs) for _, logs in world),
+                "scenes": sum(len(log.scenes) for _, logs in world for log in logs), "keyframes": n_keyframes,
+                "rendered_frames": frames, "rays": rays, "seconds": round(seconds, 2)}
+    write_json(out / MANIFEST, manifest)
+    return manifest
+
+
+def _render_all(preset: WorldPreset, seed: int, world, out: Path, workers: int, progress: bool) -> tuple[int, int]:
+    total = sum(len(s.sample_tokens) for _, logs in world for log in logs for s in log.scenes)
+    bar = tqdm(total=total, unit="frame", desc="rendering", disable=not progress)
+    frames = rays = 0
+    if workers <= 1:
+        for city, logs in world:
+            for log in logs:
+                rays += render_log(preset, seed, city, log, out, on_frame=bar.update)
+        frames = total
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            jobs = [pool.submit(_render_task, preset, seed, log.location_index, log.log_index, str(out))
+                    for _, logs in world for log in logs]
+            for job in jobs:
+                n, r = job.result()
+                frames, rays = frames + n, rays + r
+                bar.update(n)
+    bar.close()
+    return frames, rays
+
+
+def _write_tables(preset: WorldPreset, seed: int, world, out: Path) -> None:
+    tables = {name: [] for name in TABLES}
+    for name, rows in static_tables(seed).items():
+        tables[name].extend(rows)
+    for city, logs in world:
+        log: LogPlan
+        for log in logs:
+            for name, rows in log_tables(preset, seed, log).items():
+                tables[name].extend(rows)
+        location = logs[0].location
+        token = make_token(seed, "map", location)
+        filename = f"maps/{token}.png"
+        buf = io.BytesIO()
+        Image.fromarray(road_mask(city)).save(buf, format="PNG", optimize=False)
+        write_bytes(out / filename, buf.getvalue())
+        tables["map"].append({"token": token, "log_tokens": [log.token for log in logs],
+                              "category": "semantic_prior", "filename": filename})
+    final = out / preset.version
+    staging = out / f".{preset.version}.partial-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    for name in TABLES:
+        write_json(staging / f"{name}.json", tables[name], indent=0)
+    shutil.rmtree(final, ignore_errors=True)
+    os.replace(staging, final)

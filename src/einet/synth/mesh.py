@@ -1,0 +1,85 @@
+"""Triangle meshes of a city (plus one log's parked cars) and ray casting with Embree.
+
+Geometry is built with trimesh and cast with embreex (Intel Embree), a few million rays per second
+per core. Each triangle keeps a material id and an outward normal for shading and LiDAR intensity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from embreex import rtcore_scene as rtcs
+from embreex.mesh_construction import TriangleMesh
+
+from .city import Box, City
+
+_CAR_SIZE = np.array([4.5, 1.85, 1.5])
+
+
+def parked_cars(city: City, rng: np.random.Generator, occupancy: float = 0.5) -> list[Box]:
+    """One log's parked cars: a random subset of the parking spots, random colours (cars move between logs)."""
+    cars = []
+    for x, y, heading in city.parking[rng.random(len(city.parking)) < occupancy]:
+        size = _CAR_SIZE[[0, 1, 2]] if heading == 0.0 else _CAR_SIZE[[1, 0, 2]]
+        cars.append(Box(np.array([x, y, 0.2 + size[2] / 2]), size * rng.uniform(0.9, 1.1), int(rng.choice(city.car_materials))))
+    return cars
+
+
+@dataclass
+class Hits:
+    distance: np.ndarray  # (N,) metres along the unit ray, inf where nothing was hit
+    material: np.ndarray  # (N,) material id, -1 where nothing was hit
+    normal: np.ndarray  # (N, 3) outward unit normal of the hit triangle
+    points: np.ndarray  # (N, 3) hit points (origin where nothing was hit)
+
+    @property
+    def hit(self) -> np.ndarray:
+        return np.isfinite(self.distance)
+
+
+class RayScene:
+    """The static city and a log's cars as one Embree scene."""
+
+    def __init__(self, city: City, cars: list[Box]):
+        tris, mats = [], []
+        for box in [*city.buildings, *city.poles, *city.trunks, *cars]:
+            m = trimesh.creation.box(extents=box.size, transform=trimesh.transformations.translation_matrix(box.center))
+            tris.append(m.triangles)
+            mats.append(np.full(len(m.faces), box.material))
+        ball = trimesh.creation.icosphere(subdivisions=1)
+        for s in city.crowns:
+            tris.append(ball.triangles * s.radius + s.center)
+            mats.append(np.full(len(ball.faces), s.material))
+        x0, x1, y0, y1 = city.extent
+        pad = 200.0
+        ground = np.array([[[x0 - pad, y0 - pad, 0], [x1 + pad, y0 - pad, 0], [x1 + pad, y1 + pad, 0]],
+                           [[x0 - pad, y0 - pad, 0], [x1 + pad, y1 + pad, 0], [x0 - pad, y1 + pad, 0]]])
+        tris.append(ground)
+        mats.append(np.zeros(2, dtype=int))
+        self.triangles = np.concatenate(tris).astype(np.float32)
+        self.material = np.concatenate(mats).astype(np.int32)
+        n = np.cross(self.triangles[:, 1] - self.triangles[:, 0], self.triangles[:, 2] - self.triangles[:, 0])
+        self.normal = n / np.linalg.norm(n, axis=1, keepdims=True)
+        self._scene = rtcs.EmbreeScene()
+        self._mesh = TriangleMesh(self._scene, self.triangles)  # keep a reference: the scene does not own it
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray, max_distance: float = np.inf) -> Hits:
+        """First hit of each ray (directions need not be unit length; distances are in metres)."""
+        directions = directions / np.linalg.norm(directions, axis=-1, keepdims=True)
+        origins = np.broadcast_to(origins, directions.shape)
+        res = self._scene.run(np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(directions, np.float32),
+                              output=1)
+        prim = res["primID"]
+        hit = prim >= 0
+        dist = np.where(hit, res["tfar"].astype(np.float64), np.inf)
+        dist[dist > max_distance] = np.inf
+        hit = np.isfinite(dist)
+        safe = np.where(hit, prim, 0)
+        normal = self.normal[safe]
+        # Face the normal towards the ray origin (the ground is hit from above, walls from outside).
+        flip = np.einsum("ij,ij->i", normal, directions) > 0
+        normal = np.where(flip[:, None], -normal, normal)
+        points = origins + directions * np.where(hit, dist, 0.0)[:, None]
+        return Hits(dist, np.where(hit, self.material[safe], -1), normal, points)

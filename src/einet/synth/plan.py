@@ -1,0 +1,99 @@
+"""The plan of a synthetic dataset: which logs drive where, when, under which light; every keyframe's time.
+
+Planning is cheap and fully determined by (preset, seed), so a worker process that renders one log can
+re-plan the world itself instead of receiving large arrays.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from datetime import datetime, timedelta, timezone
+
+import numpy as np
+
+from ..nuscenes.schema import LOCATIONS
+from .city import City, build_city
+from .drive import Lighting, Trajectory, plan_drive
+from .presets import WorldPreset
+
+# First day of recording and UTC offset (hours) per location; Singapore drives on the left.
+_LOCATION_CLOCK = {
+    "boston-seaport": (datetime(2018, 5, 21), -4, "n008"),
+    "singapore-onenorth": (datetime(2018, 6, 4), 8, "n015"),
+    "singapore-queenstown": (datetime(2018, 6, 11), 8, "n015"),
+    "singapore-hollandvillage": (datetime(2018, 7, 2), 8, "n015"),
+}
+
+
+def make_token(seed: int, *parts) -> str:
+    """A deterministic 32-hex-digit token, shaped like nuScenes tokens."""
+    return hashlib.blake2b((f"{seed}/" + "/".join(map(str, parts))).encode(), digest_size=16).hexdigest()
+
+
+def rng_for(seed: int, *parts: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, *parts]))
+
+
+@dataclass
+class ScenePlan:
+    token: str
+    name: str
+    keyframe_offsets: np.ndarray  # seconds since the log's start
+    sample_tokens: list[str]
+
+
+@dataclass
+class LogPlan:
+    token: str
+    logfile: str
+    location: str
+    location_index: int
+    log_index: int
+    date: str  # local date, as log.date_captured
+    start_us: int  # UTC microseconds at the log's start
+    day_of_year: float
+    lighting: Lighting
+    trajectory: Trajectory
+    scenes: list[ScenePlan]
+
+    def timestamp_us(self, offset_s) -> np.ndarray:
+        return self.start_us + np.round(np.asarray(offset_s) * 1e6).astype(np.int64)
+
+
+def location_city(preset: WorldPreset, seed: int, location_index: int) -> City:
+    return build_city(preset.city, rng_for(seed, 1, location_index))
+
+
+def plan_location(preset: WorldPreset, seed: int, location_index: int, city: City,
+                  first_scene_number: int) -> list[LogPlan]:
+    location = preset.locations[location_index]
+    start_day, utc_offset, vehicle = _LOCATION_CLOCK[location]
+    n_logs = preset.logs_per_location[location_index]
+    rng = rng_for(seed, 2, location_index)
+    # Spread logs over the span: the first on day 0, the rest jittered, so every date threshold splits them.
+    days = np.linspace(0, preset.span_days, n_logs) + np.r_[0, rng.uniform(-3, 3, n_logs - 1)]
+    days = np.clip(np.round(days), 0, preset.span_days).astype(int)
+    logs, scene_number = [], first_scene_number
+    for k in range(n_logs):
+        log_rng = rng_for(seed, 3, location_index, k)
+        hour = float(log_rng.uniform(7.0, 18.5))
+        local = start_day + timedelta(days=int(days[k]), hours=hour)
+        utc = (local - timedelta(hours=utc_offset)).replace(tzinfo=timezone.utc)
+        start_us = int(utc.timestamp() * 1e6)
+        tz = f"{'+' if utc_offset >= 0 else '-'}{abs(utc_offset):02d}00"
+        logfile = f"{vehicle}-{local:%Y-%m-%d-%H-%M-%S}{tz}"
+        n_scenes = preset.scenes_of_log(location_index, k)
+        period = preset.scene_seconds + preset.scene_gap_seconds
+        trajectory = plan_drive(city, log_rng, n_scenes * period + 1.0, right_hand=location == LOCATIONS[0])
+        scenes = []
+        for s in range(n_scenes):
+            offsets = s * period + 0.5 + np.arange(preset.keyframes_per_scene) / preset.keyframe_hz
+            tokens = [make_token(seed, "sample", location_index, k, s, i) for i in range(len(offsets))]
+            scenes.append(ScenePlan(make_token(seed, "scene", location_index, k, s), f"scene-{scene_number:04d}",
+                                    offsets, tokens))
+            scene_number += 1
+        logs.append(LogPlan(make_token(seed, "log", location_index, k), logfile, location, location_index, k,
+                            f"{local:%Y-%m-%d}", start_us, float(local.timetuple().tm_yday),
+                            Lighting.random(log_rng, hour), trajectory, scenes))
+    return logs

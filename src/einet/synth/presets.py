@@ -1,0 +1,51 @@
+"""Sizes of the synthetic world: `tiny` for tests, `small` for the demo, `trainval` for scale tests."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from ..nuscenes.schema import LOCATIONS
+from .city import CityConfig
+
+
+@dataclass(frozen=True)
+class WorldPreset:
+    name: str
+    locations: tuple[str, ...]
+    logs_per_location: tuple[int, ...]  # one entry per location
+    scenes_per_location: tuple[int, ...]  # spread as evenly as possible over the location's logs
+    city: CityConfig
+    image_width: int = 320
+    image_height: int = 180  # 1600 x 900 aspect
+    span_days: int = 240  # logs are spread over this many days per location
+    scene_seconds: float = 20.0
+    scene_gap_seconds: float = 10.0
+    keyframe_hz: float = 2.0
+    version: str = "v1.0-trainval"
+
+    def scenes_of_log(self, location_index: int, log_index: int) -> int:
+        n, logs = self.scenes_per_location[location_index], self.logs_per_location[location_index]
+        return n // logs + (1 if log_index < n % logs else 0)
+
+    @property
+    def keyframes_per_scene(self) -> int:
+        return int(round(self.scene_seconds * self.keyframe_hz))
+
+
+PRESETS: dict[str, WorldPreset] = {
+    "tiny": WorldPreset("tiny", ("boston-seaport",), (6,), (12,),
+                        CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),
+                        image_width=192, image_height=108),
+    "small": WorldPreset("small", LOCATIONS, (8, 8, 8, 8), (16, 16, 16, 16), CityConfig(),
+                         image_width=256, image_height=144),
+    # nuScenes v1.0-trainval proportions: 850 scenes in 68 logs, about 34k keyframes (metadata only).
+    "trainval": WorldPreset("trainval", LOCATIONS, (37, 14, 9, 8), (468, 170, 110, 102),
+                            CityConfig(blocks_x=8, blocks_y=8)),
+}
+
+
+def get_preset(name: str, **overrides) -> WorldPreset:
+    if name not in PRESETS:
+        raise ValueError(f"unknown world preset {name!r}; choose one of {sorted(PRESETS)}")
+    preset = PRESETS[name]
+    return replace(preset, **overrides) if overrides else preset

@@ -1,0 +1,57 @@
+"""Rendering of one log's sensor files (a unit of work for a worker process)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from PIL import Image
+
+from ..io import write_bytes
+from ..nuscenes.schema import CAMERAS, LIDAR
+from .mesh import RayScene, parked_cars
+from .plan import LogPlan, rng_for
+from .presets import WorldPreset
+from .records import log_keyframes, sensor_to_global
+from .rig import LidarModel, Rig
+from .simulate import render_cameras, simulate_lidar
+
+JPEG_QUALITY = 92
+
+
+def log_scene(city, seed: int, log: LogPlan) -> RayScene:
+    """The city plus this log's parked cars, which differ from log to log."""
+    return RayScene(city, parked_cars(city, rng_for(seed, 4, log.location_index, log.log_index)))
+
+
+def render_log(preset: WorldPreset, seed: int, city, log: LogPlan, dataroot, on_frame=None) -> int:
+    """Write the .pcd.bin and six .jpg files of every keyframe of a log; returns the number of rays cast."""
+    scene = log_scene(city, seed, log)
+    rig, lidar = Rig(preset.image_width, preset.image_height), LidarModel()
+    intrinsics = [rig.camera_intrinsics(ch) for ch in CAMERAS]
+    rays = 0
+    for n, kf in enumerate(log_keyframes(log)):
+        rng = rng_for(seed, 5, log.location_index, log.log_index, n)
+        points = simulate_lidar(scene, city, sensor_to_global(kf, LIDAR), lidar, rng)
+        write_bytes(dataroot / kf.filenames[LIDAR], points.astype("<f4").tobytes())
+        images = render_cameras(scene, city, [sensor_to_global(kf, ch) for ch in CAMERAS], intrinsics,
+                                preset.image_width, preset.image_height, log.lighting, log.day_of_year, rng)
+        for ch, img in zip(CAMERAS, images):
+            buf = io.BytesIO()
+            Image.fromarray(img).save(buf, format="JPEG", quality=JPEG_QUALITY)
+            write_bytes(dataroot / kf.filenames[ch], buf.getvalue())
+        rays += lidar.rings * lidar.points_per_ring + len(CAMERAS) * preset.image_width * preset.image_height
+        if on_frame is not None:
+            on_frame()
+    return rays
+
+
+def road_mask(city, resolution: float = 0.1) -> np.ndarray:
+    """Semantic-prior map (255 on streets) at nuScenes' 0.1 m/pixel, north up."""
+    x0, x1, y0, y1 = city.extent
+    xs = np.arange(x0, x1, resolution)
+    ys = np.arange(y1, y0, -resolution)
+    half = city.config.street_width / 2
+    on_x = np.abs(xs[:, None] - city.street_x).min(1) < half
+    on_y = np.abs(ys[:, None] - city.street_y).min(1) < half
+    return np.where(on_y[:, None] | on_x[None, :], 255, 0).astype(np.uint8)
