@@ -10,6 +10,11 @@ from pathlib import Path
 import msgspec
 
 
+# mkstemp creates files readable by the owner only; datasets and results are meant to be shared.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
 @contextlib.contextmanager
 def atomic_path(target: str | Path):
     """Yield a temporary path in the target's folder; on success it replaces the target atomically."""
@@ -19,6 +24,7 @@ def atomic_path(target: str | Path):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

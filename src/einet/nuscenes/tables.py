@@ -1,8 +1,9 @@
 """Decoding of the nuScenes JSON tables the pipeline needs, fast and lean.
 
-msgspec decodes each table straight into slotted structs holding only the fields we use (the rest of
-every row is skipped without being allocated), which is what makes the reader several times faster and
-smaller than loading every table into dicts. When decoding fails, the table is parsed again with the
+msgspec decodes rows straight into slotted structs holding only the fields we use (the rest of every row
+is skipped without being allocated). Large tables are read in blocks of whole rows, and each block is
+reduced (filtered, turned into columns) before the next is read, so the peak memory stays near one block
+instead of the whole table as Python objects. When decoding fails, the file is parsed again with the
 standard library only to find and name the offending row and field.
 """
 
@@ -10,11 +11,15 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import msgspec
+import numpy as np
 
 from ..errors import DatasetError
+
+BLOCK_BYTES = 1 << 21  # 2 MiB of JSON per block: bounds the rows alive at once
 
 
 class Log(msgspec.Struct, gc=False):
@@ -79,35 +84,99 @@ ROW_TYPES: dict[str, type] = {
 }
 
 
-def load_table(table_root: Path, name: str) -> list:
-    """Rows of `<table_root>/<name>.json` as structs; DatasetError naming the file, row and field if bad."""
+def table_path(table_root: Path, name: str) -> Path:
     path = table_root / f"{name}.json"
     if not path.is_file():
         raise DatasetError(f"{path}: table '{name}' is missing")
-    data = path.read_bytes()
-    try:
-        rows = msgspec.json.decode(data, type=list[ROW_TYPES[name]])
-    except msgspec.DecodeError as err:
-        raise DatasetError(_explain(path, name, data, err)) from None
-    for row in rows:
-        for field in ("translation", "rotation"):
-            values = getattr(row, field, None)
-            if values is not None and not all(math.isfinite(v) for v in values):
-                raise DatasetError(f"{path}: row token {row.token!r}: field '{field}' is not finite: {values}")
+    return path
+
+
+def load_table(table_root: Path, name: str) -> list:
+    """All rows of a (small) table as structs."""
+    rows = []
+    for block in iter_blocks(table_root, name):
+        rows.extend(block)
     return rows
 
 
-def _explain(path: Path, name: str, data: bytes, err: Exception) -> str:
+def iter_blocks(table_root: Path, name: str) -> Iterator[list]:
+    """Rows of `<name>.json` as lists of structs, a block at a time."""
+    path = table_path(table_root, name)
+    decoder = msgspec.json.Decoder(list[ROW_TYPES[name]])
+    try:
+        with open(path, "rb") as f:
+            for array, unread, first in _row_chunks(f):
+                try:
+                    rows = decoder.decode(array)
+                except msgspec.DecodeError:
+                    # The cut fell inside a row (a nested object): decode everything not yet decoded at once.
+                    yield decoder.decode(_as_array(unread + f.read(), first))
+                    return
+                yield rows
+    except msgspec.DecodeError as err:
+        raise DatasetError(_explain(path, name, err)) from None
+
+
+def reduce_table(table_root: Path, name: str, reduce: Callable[[list], None]) -> None:
+    """Call `reduce(rows)` on each block so callers keep only what they need of a large table."""
+    for rows in iter_blocks(table_root, name):
+        reduce(rows)
+
+
+def _row_chunks(f) -> Iterator[tuple[bytes, bytes, bool]]:
+    """(JSON array of whole rows, all bytes read but not yet decoded, is-first-block), about BLOCK_BYTES each.
+
+    A block is cut after its last '}' that lies outside a string (an even number of unescaped quotes before
+    it) and is followed by ',' or ']'. nuScenes rows are flat objects, so that '}' ends a row. Were a row
+    nested, the cut could fall inside it; such a chunk cannot decode (the row's own brace stays open), and
+    the caller then decodes the remaining bytes in one piece.
+    """
+    buf, first = f.read(BLOCK_BYTES), True
+    while True:
+        more = f.read(BLOCK_BYTES)
+        if not more:
+            yield _as_array(buf, first), buf, first
+            return
+        buf += more
+        cut = _last_row_end(buf)
+        if cut < 0:
+            continue
+        yield _as_array(buf[:cut + 1] + b"]", first), buf, first
+        buf, first = buf[cut + 1:], False
+
+
+def _last_row_end(buf: bytes) -> int:
+    # Blank out escaped backslashes, then escaped quotes, so only string-delimiting quotes are counted.
+    clean = buf.replace(b"\\\\", b"__").replace(b'\\"', b"__") if b"\\" in buf else buf
+    pos = len(clean)
+    while True:
+        pos = clean.rfind(b"}", 0, pos)
+        if pos < 0:
+            return -1
+        if clean.count(b'"', 0, pos) % 2 == 0 and clean[pos + 1:pos + 64].lstrip()[:1] in (b",", b"]"):
+            return pos
+
+
+def _as_array(chunk: bytes, first: bool) -> bytes:
+    """A later block starts with the ',' that followed the previous block's last row."""
+    if first:
+        return chunk
+    body = chunk.lstrip()
+    if body.rstrip() == b"]":  # nothing after the previous block's last row
+        return b"[]"
+    return b"[" + body[1:] if body.startswith(b",") else body
+
+
+def _explain(path: Path, name: str, err: Exception) -> str:
     """Re-parse with the standard library to name the bad row; fall back to msgspec's own message."""
     try:
-        rows = json.loads(data)
+        rows = json.loads(path.read_bytes())
     except ValueError as json_err:
         return f"{path}: not valid JSON: {json_err}"
     if not isinstance(rows, list):
         return f"{path}: table '{name}' must be a JSON list of records"
     fields = ROW_TYPES[name].__struct_fields__
-    defaults = len(ROW_TYPES[name].__struct_defaults__)
-    required = fields[: len(fields) - defaults]
+    required = fields[: len(fields) - len(ROW_TYPES[name].__struct_defaults__)]
     for i, row in enumerate(rows):
         if not isinstance(row, dict):
             return f"{path}: row {i} is not a record"

@@ -21,7 +21,7 @@ class CityConfig:
     blocks_x: int = 4
     blocks_y: int = 4
     block_size: float = 80.0  # centre-to-centre spacing of streets, metres
-    street_width: float = 14.0  # kerb to kerb; two lanes each way
+    street_width: float = 18.0  # kerb to kerb: two 3.5 m lanes each way plus a parking lane
     sidewalk: float = 3.0
     # Fraction of block columns given to each district type, from west to east.
     districts: tuple[str, ...] = ("repeat", "mixed", "uniform", "uniform")

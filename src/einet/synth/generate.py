@@ -8,7 +8,6 @@ place, so an interrupted run never leaves a dataset that looks complete.
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import os
 import shutil
@@ -48,8 +47,13 @@ def _render_task(preset: WorldPreset, seed: int, location_index: int, log_index:
     return sum(len(s.sample_tokens) for s in log.scenes), rays
 
 
+def preset_of(manifest: dict) -> WorldPreset:
+    """The exact preset (overrides included) a world was generated with, from its manifest."""
+    return msgspec.convert(manifest["config"], type=WorldPreset)
+
+
 def existing_manifest(out: Path) -> dict | None:
-    path = out / MANIFEST
+    path = Path(out) / MANIFEST
     if not path.is_file():
         return None
     return msgspec.json.decode(path.read_bytes())
@@ -63,7 +67,7 @@ def generate(out: str | Path, preset: str = "tiny", seed: int = 0, metadata_only
     if preset == "trainval" and not metadata_only:
         raise ValueError("the trainval-scale world is metadata-only: pass metadata_only=True (--metadata-only)")
     wanted = {"preset": preset, "seed": seed, "metadata_only": metadata_only,
-              "config": msgspec.to_builtins(dataclasses.asdict(world_preset))}
+              "config": msgspec.json.decode(msgspec.json.encode(world_preset))}
     old = existing_manifest(out)
     if old is not None and not force and all(old.get(k) == v for k, v in wanted.items()):
         return old

@@ -1,0 +1,43 @@
+"""The `einet` command: one subcommand per pipeline step (shared/DESIGN.md §1)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import __version__
+from ..errors import EINetError
+from . import info, synth
+
+# Each module exposes `register(subparsers)`, which adds its subcommand and sets `func`.
+COMMANDS = (synth, info)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="einet",
+        description="EINet: fusion-based place recognition (LiDAR + six surround cameras) on nuScenes-format "
+                    "data. Every command that reads data takes --dataroot DIR --version V (a real nuScenes copy, "
+                    "or a synthetic world written by `einet synth`).")
+    parser.add_argument("--version", action="version", version=f"einet {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in COMMANDS:
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return args.func(args) or 0
+    except EINetError as err:
+        print(f"einet {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,86 @@
+"""Checks that the synthetic world is one consistent world (used by the tests and the benchmark).
+
+- colour consistency: LiDAR points projected into a camera land on pixels of the colour of the surface
+  they hit, through the full nuScenes transform chain read back from the written tables;
+- revisits: scans of two different logs taken within a few metres overlap in the global frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..geometry import invert_transform, pinhole_project, transform_points
+from ..nuscenes import NuScenesReader, read_image, read_lidar
+from .generate import existing_manifest, plan_world, preset_of
+from .render import log_scene
+from .simulate import expected_colours
+
+
+def colour_errors(dataroot, version: str = "v1.0-trainval", frames: int = 6, seed_offset: int = 0) -> dict:
+    """Median |pixel - expected colour| (0..255) of projected LiDAR points, and of a shifted-pixel control.
+
+    The expected colour is the world's noise-free shading of the surface seen towards each point; points
+    hidden from the camera by something nearer are skipped. Only points above the ground (z > 0.3 m) count:
+    the flat asphalt would make any projection look right. The control pairs each pixel with the expected
+    colour of another, randomly chosen point of the same image (a projection that knows nothing).
+    """
+    manifest = existing_manifest(dataroot)
+    world = plan_world(preset_of(manifest), manifest["seed"])
+    logs = {log.token: (city, log) for city, logs in world for log in logs}
+    reader = NuScenesReader(dataroot, version)
+    all_frames = reader.frames()
+    picks = np.linspace(0, len(all_frames) - 1, frames).astype(int) + seed_offset
+    errors, control = [], []
+    rng = np.random.default_rng(0)
+    for i in picks:
+        frame = all_frames[int(i) % len(all_frames)]
+        city, log = logs[frame.log_token]
+        scene = log_scene(city, manifest["seed"], log)
+        points = read_lidar(reader.path(frame.lidar))[:, :3].astype(float)
+        lidar_to_global = frame.lidar.sensor_to_global
+        for cam_index, cam in enumerate(frame.cameras):
+            image = read_image(reader.path(cam)).astype(float)
+            h, w = image.shape[:2]
+            in_cam = transform_points(invert_transform(frame.camera_to_lidar(cam_index)), points)
+            uv, depth = pinhole_project(in_cam, cam.intrinsics)
+            col, row = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
+            inside = (depth > 1.0) & (col >= 0) & (col < w) & (row >= 0) & (row < h)
+            if not inside.any():
+                continue
+            pts_global = transform_points(lidar_to_global, points[inside])
+            above = pts_global[:, 2] > 0.3
+            inside[inside] = above
+            pts_global = pts_global[above]
+            expected, visible = expected_colours(scene, city, cam.sensor_to_global, pts_global, log.lighting,
+                                                 log.day_of_year)
+            r, c = row[inside][visible], col[inside][visible]
+            seen = 255 * expected[visible]
+            errors.append(np.abs(image[r, c] - seen).mean(1))
+            control.append(np.abs(image[r, c] - seen[rng.permutation(len(seen))]).mean(1))
+    return {"median_error": float(np.median(np.concatenate(errors))),
+            "median_error_shuffled": float(np.median(np.concatenate(control))),
+            "points": int(sum(len(e) for e in errors))}
+
+
+def revisit_overlap(dataroot, version: str = "v1.0-trainval", radius: float = 3.0, tolerance: float = 0.5,
+                    pairs: int = 10, seed: int = 0) -> dict:
+    """Fraction of one scan's points within `tolerance` of another log's scan taken within `radius` metres."""
+    reader = NuScenesReader(dataroot, version)
+    frames = reader.frames()
+    xy = np.array([f.position[:2] for f in frames])
+    logs = np.array([f.log_token for f in frames])
+    tree = cKDTree(xy)
+    candidates = [(i, j) for i, j in sorted(tree.query_pairs(radius)) if logs[i] != logs[j]]
+    if not candidates:
+        return {"pairs": 0, "median_overlap": float("nan")}
+    rng = np.random.default_rng(seed)
+    chosen = [candidates[k] for k in rng.choice(len(candidates), min(pairs, len(candidates)), replace=False)]
+    overlaps = []
+    for i, j in chosen:
+        a = transform_points(frames[i].lidar.sensor_to_global, read_lidar(reader.path(frames[i].lidar))[:, :3])
+        b = transform_points(frames[j].lidar.sensor_to_global, read_lidar(reader.path(frames[j].lidar))[:, :3])
+        dist, _ = cKDTree(b).query(a, distance_upper_bound=tolerance)
+        overlaps.append(float(np.isfinite(dist).mean()))
+    return {"pairs": len(chosen), "candidates": len(candidates), "median_overlap": float(np.median(overlaps)),
+            "min_overlap": float(np.min(overlaps))}

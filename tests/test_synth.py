@@ -1,0 +1,105 @@
+"""The synthetic world: format, determinism, and that the sensors see one consistent world."""
+
+import hashlib
+import json
+from datetime import datetime, timedelta, timezone
+
+import numpy as np
+import pytest
+
+from einet.nuscenes import NuScenesReader, read_lidar
+from einet.nuscenes.schema import TABLES
+from einet.synth import generate
+from einet.synth.checks import colour_errors, revisit_overlap
+
+from .conftest import MICRO
+
+VERSION = "v1.0-trainval"
+
+
+def _digest(root):
+    h = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.is_file() and p.name != "einet_synth.json"):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def test_same_seed_same_bytes_other_seed_other_world(tmp_path, micro_world):
+    again = tmp_path / "again"
+    generate(again, "tiny", seed=3, progress=False, **MICRO)
+    assert _digest(again) == _digest(micro_world)
+    other = tmp_path / "other"
+    generate(other, "tiny", seed=4, metadata_only=True, progress=False, **MICRO)
+    a = json.loads((micro_world / VERSION / "ego_pose.json").read_text())
+    b = json.loads((other / VERSION / "ego_pose.json").read_text())
+    assert [r["translation"] for r in a] != [r["translation"] for r in b]
+
+
+def test_second_run_reuses_the_world(micro_world):
+    before = (micro_world / VERSION / "sample.json").stat().st_mtime_ns
+    generate(micro_world, "tiny", seed=3, progress=False, **MICRO)
+    assert (micro_world / VERSION / "sample.json").stat().st_mtime_ns == before
+
+
+def test_layout_tables_maps_and_file_names(tiny_world):
+    tables = {n: json.loads((tiny_world / VERSION / f"{n}.json").read_text()) for n in TABLES}
+    assert len(tables) == 13
+    logs = {log["token"]: log for log in tables["log"]}
+    mapped = [t for m in tables["map"] for t in m["log_tokens"]]
+    assert sorted(mapped) == sorted(logs)
+    assert all((tiny_world / m["filename"]).is_file() for m in tables["map"])
+    calib = {c["token"]: c for c in tables["calibrated_sensor"]}
+    sensors = {s["token"]: s["channel"] for s in tables["sensor"]}
+    sample_log = {s["token"]: sc["log_token"] for sc in tables["scene"] for s in tables["sample"]
+                  if s["scene_token"] == sc["token"]}
+    for sd in tables["sample_data"][:: 37]:
+        channel = sensors[calib[sd["calibrated_sensor_token"]]["sensor_token"]]
+        logfile = logs[sample_log[sd["sample_token"]]]["logfile"]
+        ext = "pcd.bin" if channel == "LIDAR_TOP" else "jpg"
+        assert sd["filename"] == f"samples/{channel}/{logfile}__{channel}__{sd['timestamp']}.{ext}"
+        assert (tiny_world / sd["filename"]).is_file()
+    # date_captured is the local date of the log's timestamps (the logfile carries the UTC offset).
+    first_sample = {sc["log_token"]: sc["first_sample_token"] for sc in tables["scene"]}
+    stamps = {s["token"]: s["timestamp"] for s in tables["sample"]}
+    for log in tables["log"]:
+        offset = int(log["logfile"][-5:-2])  # "-0400" -> -4 hours
+        local = datetime.fromtimestamp(stamps[first_sample[log["token"]]] / 1e6, timezone.utc) + timedelta(hours=offset)
+        assert local.strftime("%Y-%m-%d") == log["date_captured"]
+    assert {log["location"] for log in tables["log"]} == {"boston-seaport"}
+
+
+def test_every_date_threshold_splits_the_drives(tiny_world):
+    frames = NuScenesReader(tiny_world, VERSION).frames()
+    days = (np.array([f.timestamp for f in frames]) - min(f.timestamp for f in frames)) / 86400e6
+    assert days.max() > 200
+    for threshold in (50, 105):
+        assert (days < threshold).sum() > 0 and (days >= threshold).sum() > 0
+
+
+def test_lidar_looks_like_an_hdl32(tiny_world):
+    reader = NuScenesReader(tiny_world, VERSION)
+    pts = read_lidar(reader.path(reader.frames()[50].lidar))
+    rings = pts[:, 4].astype(int)
+    assert set(rings) <= set(range(32)) and len(set(rings)) >= 25
+    assert np.bincount(rings).max() <= 1084
+    r = np.linalg.norm(pts[:, :3], axis=1)
+    assert r.max() <= 70.1 and 20000 < len(pts) < 32 * 1084
+    elevation = np.degrees(np.arcsin(pts[:, 2] / r))
+    assert elevation.min() > -31 and elevation.max() < 11
+    assert 0 <= pts[:, 3].min() and pts[:, 3].max() <= 255 and pts[:, 3].std() > 5
+
+
+def test_lidar_points_land_on_pixels_of_their_surface_colour(tiny_world):
+    result = colour_errors(tiny_world, frames=4)
+    print(f"colour consistency: {result}")
+    assert result["points"] > 5000
+    assert result["median_error"] < 12.0  # JPEG and sensor noise only
+    assert result["median_error_shuffled"] > 3 * result["median_error"]
+
+
+def test_revisits_overlap_across_logs(tiny_world):
+    result = revisit_overlap(tiny_world, pairs=8)
+    print(f"revisits: {result}")
+    assert result["pairs"] >= 5
+    assert result["median_overlap"] > 0.5
