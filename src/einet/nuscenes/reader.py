@@ -8,7 +8,6 @@ columns (NumPy arrays, one row per keyframe and sensor); `Frame` objects are mad
 
 from __future__ import annotations
 
-import operator
 import posixpath
 from dataclasses import dataclass
 from functools import cached_property
@@ -21,6 +20,7 @@ from ..geometry import make_transform
 from .frame import Frame, SensorFrame
 from .schema import CAMERAS, LIDAR, LOCATIONS
 from .tables import load_table, reduce_table
+from .tokens import TokenIndex
 
 SENSORS = (LIDAR, *CAMERAS)  # column order of the per-sensor arrays
 
@@ -101,7 +101,7 @@ class NuScenesReader:
         self.sample_tokens: list[str] = tokens
         self.scene_index = np.asarray(scene_of_frame, dtype=np.int64)
         self.timestamps = np.fromiter((samples[t].timestamp for t in tokens), dtype=np.int64, count=len(tokens))
-        self._frame_of_sample = {t: i for i, t in enumerate(tokens)}
+        self._frame_of_sample = TokenIndex(tokens)
 
     def _index_sensor_data(self) -> None:
         root = self._root
@@ -136,7 +136,7 @@ class NuScenesReader:
                 bad = next(sd for sd in rows if sd.calibrated_sensor_token == err.args[0])
                 raise DatasetError(f"{root / 'sample_data.json'}: row token {bad.token!r}: calibrated_sensor_"
                                    f"token {err.args[0]!r} not in calibrated_sensor.json") from None
-            frame = _lookup(frame_of_sample, [sd.sample_token for sd in rows])
+            frame = frame_of_sample.lookup([sd.sample_token for sd in rows])
             keep = np.flatnonzero((col >= 0) & (frame >= 0))
             rows = [rows[i] for i in keep]
             col, frame = col[keep], frame[keep]
@@ -174,18 +174,18 @@ class NuScenesReader:
     def _load_ego_poses(self, pose_tokens: list[str]) -> None:
         """Join the ego poses to the kept sample_data rows; the rest of the (large) table is skipped."""
         root = self._root
-        row_of_pose = {t: i for i, t in enumerate(pose_tokens)}
+        row_of_pose = TokenIndex(pose_tokens)
         values = np.full((len(pose_tokens), 7), np.nan)  # translation (3), rotation (4)
 
         def collect(rows: list) -> None:
-            index = _lookup(row_of_pose, [p.token for p in rows])
+            index = row_of_pose.lookup([p.token for p in rows])
             hit = np.flatnonzero(index >= 0)
-            values[index[hit]] = np.array([(*rows[i].translation, *rows[i].rotation) for i in hit], float).reshape(-1, 7)
+            values[index[hit]] = np.array([rows[i].translation + rows[i].rotation for i in hit], float).reshape(-1, 7)
 
         reduce_table(root, "ego_pose", collect)
-        if len(row_of_pose) < len(pose_tokens):  # shared ego poses: copy to every row that names them
-            first = np.fromiter((row_of_pose[t] for t in pose_tokens), np.int64, len(pose_tokens))
-            values = values[first]
+        # Rows that share an ego pose token: the index returned one of them; copy to the others.
+        shared = row_of_pose.lookup(pose_tokens)
+        values = values[shared]
         absent = np.flatnonzero(np.isnan(values[:, 0]))
         if len(absent):
             i = int(absent[0])
@@ -262,17 +262,6 @@ def _transforms(poses: np.ndarray, batch: int = 16384) -> np.ndarray:
         p = poses[i:i + batch]
         out[i:i + batch] = make_transform(p[:, 3:], p[:, :3])
     return out
-
-
-def _lookup(table: dict, keys: list) -> np.ndarray:
-    """table[key] for every key as an int64 array, -1 where absent (one C-level pass when none is)."""
-    if not keys:
-        return np.zeros(0, np.int64)
-    try:
-        found = operator.itemgetter(*keys)(table)
-        return np.array(found if len(keys) > 1 else (found,), dtype=np.int64)
-    except KeyError:
-        return np.fromiter((table.get(k, -1) for k in keys), np.int64, len(keys))
 
 
 def _keys(strings: list[str]) -> np.ndarray:

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import DatasetError
 
-BLOCK_BYTES = 1 << 21  # 2 MiB of JSON per block: bounds the rows alive at once
+BLOCK_BYTES = 1 << 20  # 2 MiB of JSON per block: bounds the rows alive at once
 
 
 class Log(msgspec.Struct, gc=False):
@@ -141,7 +141,7 @@ def _row_chunks(f) -> Iterator[tuple[bytes, bytes, bool]]:
         cut = _last_row_end(buf)
         if cut < 0:
             continue
-        yield _as_array(buf[:cut + 1] + b"]", first), buf, first
+        yield _as_array(memoryview(buf)[:cut + 1], first, close=True), buf, first
         buf, first = buf[cut + 1:], False
 
 
@@ -157,14 +157,24 @@ def _last_row_end(buf: bytes) -> int:
             return pos
 
 
-def _as_array(chunk: bytes, first: bool) -> bytes:
-    """A later block starts with the ',' that followed the previous block's last row."""
-    if first:
-        return chunk
-    body = chunk.lstrip()
-    if body.rstrip() == b"]":  # nothing after the previous block's last row
-        return b"[]"
-    return b"[" + body[1:] if body.startswith(b",") else body
+def _as_array(chunk, first: bool, close: bool = False) -> bytes:
+    """Rows as one JSON array; a later block starts with the ',' that followed the previous block's last row."""
+    if first and not close:
+        return bytes(chunk)
+    view = memoryview(chunk)
+    start = 0
+    if not first:
+        while start < len(view) and view[start] in b" \t\r\n":
+            start += 1
+        if start < len(view) and view[start] == ord(","):
+            start += 1
+        elif bytes(view[start:]).strip() == b"]":  # nothing after the previous block's last row
+            return b"[]"
+    out = bytearray(b"[" if not first else b"")
+    out += view[start:]
+    if close:
+        out += b"]"
+    return out
 
 
 def _explain(path: Path, name: str, err: Exception) -> str:

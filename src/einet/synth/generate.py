@@ -80,7 +80,7 @@ def generate(out: str | Path, preset: str = "tiny", seed: int = 0, metadata_only
     frames, rays = 0, 0
     if not metadata_only:
         frames, rays = _render_all(world_preset, seed, world, out, workers, progress)
-    _write_tables(world_preset, seed, world, out)
+    _write_tables(world_preset, seed, world, out, with_radar=metadata_only)
     n_keyframes = sum(len(s.sample_tokens) for _, logs in world for log in logs for s in log.scenes)
     seconds = time.perf_counter() - started
     manifest = {**wanted, "version": world_preset.version, "locations": list(world_preset.locations),
@@ -112,14 +112,14 @@ def _render_all(preset: WorldPreset, seed: int, world, out: Path, workers: int, 
     return frames, rays
 
 
-def _write_tables(preset: WorldPreset, seed: int, world, out: Path) -> None:
+def _write_tables(preset: WorldPreset, seed: int, world, out: Path, with_radar: bool) -> None:
     tables = {name: [] for name in TABLES}
     for name, rows in static_tables(seed).items():
         tables[name].extend(rows)
     for city, logs in world:
         log: LogPlan
         for log in logs:
-            for name, rows in log_tables(preset, seed, log).items():
+            for name, rows in log_tables(preset, seed, log, with_radar).items():
                 tables[name].extend(rows)
         location = logs[0].location
         token = make_token(seed, "map", location)

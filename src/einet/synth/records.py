@@ -35,16 +35,16 @@ def ego_pose_matrix(log: LogPlan, offset_s) -> np.ndarray:
     return make_transform(rot, translation)
 
 
-def log_keyframes(log: LogPlan) -> list[Keyframe]:
+def log_keyframes(log: LogPlan, channels: tuple[str, ...] = CHANNELS) -> list[Keyframe]:
     frames = []
     for si, scene in enumerate(log.scenes):
         lidar_t = log.timestamp_us(scene.keyframe_offsets)
-        per_channel_t = {ch: lidar_t + (Rig.camera_time_offset_us(ch) if ch != LIDAR else 0) for ch in CHANNELS}
+        per_channel_t = {ch: lidar_t + Rig.time_offset_us(ch) for ch in channels}
         per_channel_pose = {ch: ego_pose_matrix(log, (t - log.start_us) / 1e6) for ch, t in per_channel_t.items()}
         for i, token in enumerate(scene.sample_tokens):
-            ts = {ch: int(per_channel_t[ch][i]) for ch in CHANNELS}
-            frames.append(Keyframe(token, si, ts, {ch: per_channel_pose[ch][i] for ch in CHANNELS},
-                                   {ch: sample_filename(log.logfile, ch, ts[ch]) for ch in CHANNELS}))
+            ts = {ch: int(per_channel_t[ch][i]) for ch in channels}
+            frames.append(Keyframe(token, si, ts, {ch: per_channel_pose[ch][i] for ch in channels},
+                                   {ch: sample_filename(log.logfile, ch, ts[ch]) for ch in channels}))
     return frames
 
 
@@ -81,13 +81,18 @@ def static_tables(seed: int) -> dict[str, list[dict]]:
             "instance": [], "sample_annotation": []}
 
 
-def log_tables(preset: WorldPreset, seed: int, log: LogPlan) -> dict[str, list[dict]]:
-    """log, scene, sample, sample_data, ego_pose and calibrated_sensor rows of one log."""
+def log_tables(preset: WorldPreset, seed: int, log: LogPlan, with_radar: bool = False) -> dict[str, list[dict]]:
+    """log, scene, sample, sample_data, ego_pose and calibrated_sensor rows of one log.
+
+    with_radar adds the five radars' keyframe rows, as every nuScenes keyframe has them (metadata-only
+    worlds, for scale tests); rendered worlds simulate no radar and so list none.
+    """
+    channels = (*CHANNELS, *RADARS) if with_radar else CHANNELS
     rig = Rig(preset.image_width, preset.image_height)
     out = {k: [] for k in ("log", "scene", "sample", "sample_data", "ego_pose", "calibrated_sensor")}
     out["log"].append(_row("log", token=log.token, logfile=log.logfile, vehicle=log.logfile.split("-")[0],
                            date_captured=log.date, location=log.location))
-    keyframes = log_keyframes(log)
+    keyframes = log_keyframes(log, channels)
     by_scene: dict[int, list[Keyframe]] = {}
     for kf in keyframes:
         by_scene.setdefault(kf.scene_index, []).append(kf)
@@ -110,7 +115,7 @@ def log_tables(preset: WorldPreset, seed: int, log: LogPlan) -> dict[str, list[d
                                       prev=frames[i - 1].sample_token if i else "",
                                       next=frames[i + 1].sample_token if i + 1 < len(frames) else "",
                                       scene_token=scene.token))
-        for ch in CHANNELS:
+        for ch in channels:
             sd_tokens = [make_token(seed, "sample_data", kf.sample_token, ch) for kf in frames]
             for i, kf in enumerate(frames):
                 pose_token = make_token(seed, "ego_pose", kf.sample_token, ch)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import make_transform
-from ..nuscenes.schema import CAMERAS
+from ..nuscenes.schema import RADARS
 
 # channel: (translation x, y, z in ego, yaw in degrees, horizontal field of view in degrees)
 _CAMERA_MOUNTS = {
@@ -68,11 +68,14 @@ class Rig:
         return make_transform(rot, np.array(LIDAR_TRANSLATION, float))
 
     @staticmethod
-    def camera_time_offset_us(channel: str) -> int:
-        """When the LiDAR (starting at the back, spinning clockwise) faces this camera."""
+    def time_offset_us(channel: str) -> int:
+        """Capture time relative to the LiDAR keyframe: a camera fires when the LiDAR (starting at the back,
+        spinning clockwise) faces it; radars run on their own 13 Hz clock."""
+        if channel == "LIDAR_TOP":
+            return 0
+        if channel.startswith("RADAR"):
+            return 9000 + 7000 * RADARS.index(channel)
         _, yaw, _ = _CAMERA_MOUNTS[channel]
         turn = ((180.0 - yaw) % 360.0) / 360.0  # fraction of the sweep from the back, clockwise
         return int(round((turn - 0.5) * LIDAR_SPIN_S * 1e6))
 
-
-CAMERA_CHANNELS = CAMERAS
