@@ -41,7 +41,7 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dataroot", help="nuScenes-format dataroot (default: a fresh trainval-scale synthetic one)")
     parser.add_argument("--version", default="v1.0-trainval")
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=1, help="runs per loader, best kept (default: 1)")
     args = parser.parse_args(argv)
     tmp = None
     if args.dataroot is None:

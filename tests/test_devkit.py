@@ -92,3 +92,27 @@ def test_our_projection_equals_devkit_chain(both):
             np.testing.assert_allclose(depth, pc.points[2], atol=1e-4)
             # The devkit works in float32: agree to a hundredth of a pixel.
             np.testing.assert_allclose(uv[front], expected_uv[front], rtol=1e-4, atol=1e-2)
+
+
+def test_metadata_only_world_is_nuscenes_shaped(micro_tables):
+    """Radars and sweeps are listed as in nuScenes; the devkit and our reader agree on the keyframes."""
+    nusc = NuScenes(VERSION, str(micro_tables), verbose=False)
+    reader = NuScenesReader(micro_tables, VERSION)
+    sweeps = [sd for sd in nusc.sample_data if not sd["is_key_frame"]]
+    assert len(sweeps) > 5 * len(nusc.sample)
+    assert set(nusc.sample[0]["data"]) == {*CAMERAS, "LIDAR_TOP", "RADAR_FRONT", "RADAR_FRONT_LEFT",
+                                           "RADAR_FRONT_RIGHT", "RADAR_BACK_LEFT", "RADAR_BACK_RIGHT"}
+    assert [f.sample_token for f in reader.frames()] == [s["token"] for sc in nusc.scene
+                                                          for s in _scene_samples(nusc, sc)]
+    # A sweep chain: prev/next link keyframes and sweeps of one channel in time order.
+    lidar = nusc.get("sample_data", nusc.sample[5]["data"]["LIDAR_TOP"])
+    after = nusc.get("sample_data", lidar["next"])
+    assert not after["is_key_frame"] and after["timestamp"] - lidar["timestamp"] == 50000
+
+
+def _scene_samples(nusc, scene):
+    tok = scene["first_sample_token"]
+    while tok:
+        sample = nusc.get("sample", tok)
+        yield sample
+        tok = sample["next"]

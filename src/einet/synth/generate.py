@@ -80,7 +80,7 @@ def generate(out: str | Path, preset: str = "tiny", seed: int = 0, metadata_only
     frames, rays = 0, 0
     if not metadata_only:
         frames, rays = _render_all(world_preset, seed, world, out, workers, progress)
-    _write_tables(world_preset, seed, world, out, with_radar=metadata_only)
+    _write_tables(world_preset, seed, world, out, full_metadata=metadata_only)
     n_keyframes = sum(len(s.sample_tokens) for _, logs in world for log in logs for s in log.scenes)
     seconds = time.perf_counter() - started
     manifest = {**wanted, "version": world_preset.version, "locations": list(world_preset.locations),
@@ -112,27 +112,50 @@ def _render_all(preset: WorldPreset, seed: int, world, out: Path, workers: int, 
     return frames, rays
 
 
-def _write_tables(preset: WorldPreset, seed: int, world, out: Path, with_radar: bool) -> None:
-    tables = {name: [] for name in TABLES}
-    for name, rows in static_tables(seed).items():
-        tables[name].extend(rows)
-    for city, logs in world:
-        log: LogPlan
-        for log in logs:
-            for name, rows in log_tables(preset, seed, log, with_radar).items():
-                tables[name].extend(rows)
-        location = logs[0].location
-        token = make_token(seed, "map", location)
-        filename = f"maps/{token}.png"
-        buf = io.BytesIO()
-        Image.fromarray(road_mask(city)).save(buf, format="PNG", optimize=False)
-        write_bytes(out / filename, buf.getvalue())
-        tables["map"].append({"token": token, "log_tokens": [log.token for log in logs],
-                              "category": "semantic_prior", "filename": filename})
+def _write_tables(preset: WorldPreset, seed: int, world, out: Path, full_metadata: bool) -> None:
+    """Stream every table into a staging folder, one log at a time, then rename it into place."""
     final = out / preset.version
     staging = out / f".{preset.version}.partial-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)
-    for name in TABLES:
-        write_json(staging / f"{name}.json", tables[name], indent=0)
+    staging.mkdir(parents=True)
+    writers = {name: _TableWriter(staging / f"{name}.json") for name in TABLES}
+    try:
+        for name, rows in static_tables(seed).items():
+            writers[name].add(rows)
+        for city, logs in world:
+            for log in logs:
+                for name, rows in log_tables(preset, seed, log, full_metadata).items():
+                    writers[name].add(rows)
+            location = logs[0].location
+            token = make_token(seed, "map", location)
+            filename = f"maps/{token}.png"
+            buf = io.BytesIO()
+            Image.fromarray(road_mask(city)).save(buf, format="PNG")
+            write_bytes(out / filename, buf.getvalue())
+            writers["map"].add([{"token": token, "log_tokens": [log.token for log in logs],
+                                 "category": "semantic_prior", "filename": filename}])
+    finally:
+        for w in writers.values():
+            w.close()
     shutil.rmtree(final, ignore_errors=True)
     os.replace(staging, final)
+
+
+class _TableWriter:
+    """Appends rows to a JSON list file, one encoded row per line."""
+
+    def __init__(self, path: Path):
+        self._f = open(path, "wb")
+        self._f.write(b"[")
+        self._first = True
+        self._encoder = msgspec.json.Encoder()
+
+    def add(self, rows: list[dict]) -> None:
+        for row in rows:
+            self._f.write(b"\n" if self._first else b",\n")
+            self._f.write(self._encoder.encode(row))
+            self._first = False
+
+    def close(self) -> None:
+        self._f.write(b"\n]\n")
+        self._f.close()

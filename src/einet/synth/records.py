@@ -81,13 +81,15 @@ def static_tables(seed: int) -> dict[str, list[dict]]:
             "instance": [], "sample_annotation": []}
 
 
-def log_tables(preset: WorldPreset, seed: int, log: LogPlan, with_radar: bool = False) -> dict[str, list[dict]]:
+def log_tables(preset: WorldPreset, seed: int, log: LogPlan, full_metadata: bool = False) -> dict[str, list[dict]]:
     """log, scene, sample, sample_data, ego_pose and calibrated_sensor rows of one log.
 
-    with_radar adds the five radars' keyframe rows, as every nuScenes keyframe has them (metadata-only
-    worlds, for scale tests); rendered worlds simulate no radar and so list none.
+    full_metadata adds what nuScenes lists beside the keyframes of the six cameras and the LiDAR: the five
+    radars' keyframe rows and every sensor's sweeps (non-keyframe sample_data, LiDAR 20 Hz, cameras 12 Hz,
+    radars 13 Hz). Metadata-only worlds carry it so the scale tests read a nuScenes-shaped table set;
+    rendered worlds simulate neither radar nor sweeps, so they list neither.
     """
-    channels = (*CHANNELS, *RADARS) if with_radar else CHANNELS
+    channels = (*CHANNELS, *RADARS) if full_metadata else CHANNELS
     rig = Rig(preset.image_width, preset.image_height)
     out = {k: [] for k in ("log", "scene", "sample", "sample_data", "ego_pose", "calibrated_sensor")}
     out["log"].append(_row("log", token=log.token, logfile=log.logfile, vehicle=log.logfile.split("-")[0],
@@ -116,21 +118,53 @@ def log_tables(preset: WorldPreset, seed: int, log: LogPlan, with_radar: bool = 
                                       next=frames[i + 1].sample_token if i + 1 < len(frames) else "",
                                       scene_token=scene.token))
         for ch in channels:
-            sd_tokens = [make_token(seed, "sample_data", kf.sample_token, ch) for kf in frames]
-            for i, kf in enumerate(frames):
-                pose_token = make_token(seed, "ego_pose", kf.sample_token, ch)
-                t, q = _pose_fields(kf.ego_to_global[ch])
-                out["ego_pose"].append(_row("ego_pose", token=pose_token, timestamp=kf.timestamps[ch],
-                                            rotation=q, translation=t))
-                camera = ch in CAMERAS
-                out["sample_data"].append(_row(
-                    "sample_data", token=sd_tokens[i], sample_token=kf.sample_token, ego_pose_token=pose_token,
-                    calibrated_sensor_token=calib[ch], timestamp=kf.timestamps[ch],
-                    fileformat="jpg" if camera else "pcd", is_key_frame=True,
-                    height=preset.image_height if camera else 0, width=preset.image_width if camera else 0,
-                    filename=kf.filenames[ch], prev=sd_tokens[i - 1] if i else "",
-                    next=sd_tokens[i + 1] if i + 1 < len(frames) else ""))
+            _channel_rows(preset, seed, log, scene.token, frames, ch, calib[ch], full_metadata, out)
     return out
+
+
+SWEEP_HZ = {LIDAR: 20.0, **{c: 12.0 for c in CAMERAS}, **{r: 13.0 for r in RADARS}}
+
+
+def _channel_rows(preset, seed: int, log: LogPlan, scene_token: str, frames: list[Keyframe], ch: str,
+                  calib_token: str, sweeps: bool, out: dict) -> None:
+    """One channel's sample_data and ego_pose rows of a scene, in time order, linked by prev/next."""
+    key_t = np.array([kf.timestamps[ch] for kf in frames], dtype=np.int64)
+    times, key = key_t, np.ones(len(key_t), bool)
+    if sweeps:
+        period = 1e6 / SWEEP_HZ[ch]
+        sweep_t = key_t[0] + np.round(np.arange(1, int((key_t[-1] - key_t[0]) / period)) * period).astype(np.int64)
+        gap = np.abs(sweep_t[:, None] - key_t[None]).min(1)
+        sweep_t = sweep_t[gap > period / 2]
+        times = np.concatenate([key_t, sweep_t])
+        key = np.concatenate([key, np.zeros(len(sweep_t), bool)])
+        order = np.argsort(times, kind="stable")
+        times, key = times[order], key[order]
+    owner = np.clip(np.searchsorted(key_t, times), 0, len(key_t) - 1)  # a sweep belongs to the next keyframe
+    poses = ego_pose_matrix(log, (times - log.start_us) / 1e6)
+    trans = poses[:, :3, 3].round(6).tolist()
+    quats = matrix_to_quat(poses[:, :3, :3]).round(8).tolist()
+    sd_tokens, pose_tokens, names = [], [], []
+    for j, (t, is_key, o) in enumerate(zip(times.tolist(), key.tolist(), owner.tolist())):
+        sample = frames[o].sample_token
+        if is_key:
+            sd_tokens.append(make_token(seed, "sample_data", sample, ch))
+            pose_tokens.append(make_token(seed, "ego_pose", sample, ch))
+            names.append(frames[o].filenames[ch])
+        else:
+            sd_tokens.append(make_token(seed, "sweep", scene_token, ch, j))
+            pose_tokens.append(make_token(seed, "sweep_pose", scene_token, ch, j))
+            names.append(sample_filename(log.logfile, ch, t, keyframe=False))
+    camera = ch in CAMERAS
+    fmt, h, w = ("jpg", preset.image_height, preset.image_width) if camera else ("pcd", 0, 0)
+    n = len(times)
+    for j, t in enumerate(times.tolist()):
+        out["ego_pose"].append({"token": pose_tokens[j], "timestamp": t, "rotation": quats[j],
+                                "translation": trans[j]})
+        out["sample_data"].append({
+            "token": sd_tokens[j], "sample_token": frames[owner[j]].sample_token, "ego_pose_token": pose_tokens[j],
+            "calibrated_sensor_token": calib_token, "timestamp": t, "fileformat": fmt,
+            "is_key_frame": bool(key[j]), "height": h, "width": w, "filename": names[j],
+            "prev": sd_tokens[j - 1] if j else "", "next": sd_tokens[j + 1] if j + 1 < n else ""})
 
 
 def sensor_to_global(kf: Keyframe, channel: str) -> np.ndarray:
