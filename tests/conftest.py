@@ -31,3 +31,11 @@ def micro_tables(tmp_path_factory):
     root = tmp_path_factory.mktemp("tables")
     generate(root, "tiny", seed=3, metadata_only=True, progress=False, **MICRO)
     return root
+
+
+@pytest.fixture(scope="session")
+def tables_world(tmp_path_factory):
+    """The tiny preset's tables only (no sensor files): enough for every split builder test."""
+    root = tmp_path_factory.mktemp("tiny-tables")
+    generate(root, "tiny", seed=0, metadata_only=True, progress=False)
+    return root

@@ -7,10 +7,10 @@ import sys
 
 from .. import __version__
 from ..errors import EINetError
-from . import info, synth
+from . import benchmark, info, show, synth
 
 # Each module exposes `register(subparsers)`, which adds its subcommand and sets `func`.
-COMMANDS = (synth, info)
+COMMANDS = (synth, info, show, benchmark)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -16,6 +16,9 @@ import numpy as np
 from .materials import Material, MaterialBank
 
 
+MAP_MARGIN = 100.0
+
+
 @dataclass(frozen=True)
 class CityConfig:
     blocks_x: int = 4
@@ -70,8 +73,10 @@ class City:
 def build_city(config: CityConfig, rng: np.random.Generator) -> City:
     """Lay out the whole city deterministically from `rng`."""
     bx, by = config.blocks_x, config.blocks_y
-    street_x = np.arange(bx + 1) * config.block_size
-    street_y = np.arange(by + 1) * config.block_size
+    # The city starts MAP_MARGIN metres from the map origin so that every coordinate is positive, as the
+    # devkit's map masks assume (pixel row 0 is the northern edge, column 0 is x = 0).
+    street_x = MAP_MARGIN + np.arange(bx + 1) * config.block_size
+    street_y = MAP_MARGIN + np.arange(by + 1) * config.block_size
     city = City(config, street_x, street_y)
     bank = city.materials
     uniform_facade = bank.add(Material.facade(rng, uniform=True))

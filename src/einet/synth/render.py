@@ -9,6 +9,7 @@ from PIL import Image
 
 from ..io import write_bytes
 from ..nuscenes.schema import CAMERAS, LIDAR
+from .city import MAP_MARGIN
 from .mesh import RayScene, parked_cars
 from .plan import LogPlan, rng_for
 from .presets import WorldPreset
@@ -47,10 +48,12 @@ def render_log(preset: WorldPreset, seed: int, city, log: LogPlan, dataroot, on_
 
 
 def road_mask(city, resolution: float = 0.1) -> np.ndarray:
-    """Semantic-prior map (255 on streets) at nuScenes' 0.1 m/pixel, north up."""
-    x0, x1, y0, y1 = city.extent
-    xs = np.arange(x0, x1, resolution)
-    ys = np.arange(y1, y0, -resolution)
+    """Semantic-prior map (255 on streets) at nuScenes' 0.1 m/pixel, as the devkit's MapMask reads it:
+    column 0 is x = 0, the last row is y = 0 (north up)."""
+    _, x1, _, y1 = city.extent
+    width, height = int(np.ceil((x1 + MAP_MARGIN) / resolution)), int(np.ceil((y1 + MAP_MARGIN) / resolution))
+    xs = (np.arange(width) + 0.5) * resolution
+    ys = (height - np.arange(height) - 0.5) * resolution
     half = city.config.street_width / 2
     on_x = np.abs(xs[:, None] - city.street_x).min(1) < half
     on_y = np.abs(ys[:, None] - city.street_y).min(1) < half

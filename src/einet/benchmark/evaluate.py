@@ -1,0 +1,80 @@
+"""Evaluate any method's descriptors on a NUSC-PR split: tokens -> vectors in, AR@N and F1max out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import EINetError
+from .files import load_manifest, load_set
+from .metrics import DEFAULT_NS, evaluate_descriptors
+
+
+def load_descriptors(path: str | Path) -> dict[str, np.ndarray]:
+    """An .npz with `tokens` (N sample tokens) and `descriptors` (N x D); no pickle is ever loaded."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            tokens, vectors = data["tokens"], data["descriptors"]
+    except FileNotFoundError:
+        raise EINetError(f"{path}: descriptor file not found") from None
+    except KeyError as err:
+        raise EINetError(f"{path}: missing array {err}; expected 'tokens' and 'descriptors'") from None
+    except ValueError as err:
+        raise EINetError(f"{path}: not a plain .npz of tokens and descriptors ({err})") from None
+    if vectors.ndim != 2 or len(vectors) != len(tokens):
+        raise EINetError(f"{path}: 'descriptors' must be (N, D) with N = len(tokens); got {vectors.shape} "
+                         f"for {len(tokens)} tokens")
+    if not np.isfinite(vectors).all():
+        bad = int(np.argmax(~np.isfinite(vectors).all(1)))
+        raise EINetError(f"{path}: descriptor of token {str(tokens[bad])!r} is not finite")
+    return {str(t): v for t, v in zip(tokens, vectors)}
+
+
+def _stack(table: dict[str, np.ndarray], tokens: list[str], what: str, source) -> np.ndarray:
+    missing = [t for t in tokens if t not in table]
+    if missing:
+        raise EINetError(f"{source}: no descriptor for {len(missing)} {what} token(s), e.g. {missing[0]!r}")
+    if not tokens:
+        return np.zeros((0, len(next(iter(table.values()))) if table else 0), np.float32)
+    return np.stack([table[t] for t in tokens]).astype(np.float32)
+
+
+def evaluate_split(split_dir: str | Path, descriptors: dict[str, np.ndarray] | str | Path,
+                   query_set: str = "test", ns=DEFAULT_NS, source=None) -> dict:
+    """Per-location metrics of one query set; `descriptors` is a token -> vector mapping or an .npz path."""
+    manifest = load_manifest(split_dir)
+    if not isinstance(descriptors, dict):
+        source = source or descriptors
+        descriptors = load_descriptors(descriptors)
+    results = {}
+    for location in manifest["config"]["locations"]:
+        db = load_set(split_dir, location, "database")
+        queries = load_set(split_dir, location, query_set)
+        if len(queries) == 0:
+            results[location] = {"queries": 0, "database": len(db), "note": f"empty {query_set} set"}
+            continue
+        r = evaluate_descriptors(_stack(descriptors, db.tokens, "database", source),
+                                 _stack(descriptors, queries.tokens, query_set, source), queries.ground_truth, ns)
+        results[location] = r.to_dict()
+    return {"split": str(split_dir), "scheme": manifest["scheme"], "protocol": manifest["protocol"],
+            "query_set": query_set, "locations": results}
+
+
+def markdown_table(result: dict) -> str:
+    ns = None
+    lines = []
+    for location, r in result["locations"].items():
+        if "recall_at" not in r:
+            lines.append(f"| {location} | {r.get('note', '')} |")
+            continue
+        ns = ns or list(r["recall_at"])
+        cells = " | ".join(f"{r['recall_at'][n]:.1f}" for n in ns)
+        lines.append(f"| {location} | {cells} | {100 * r['f1_max']:.1f} | {r['queries']} "
+                     f"({r['queries_without_ground_truth']} without GT) | {r['database']} |")
+    ns = ns or [str(n) for n in DEFAULT_NS]
+    head = ("| location | " + " | ".join(f"AR@{n}" for n in ns) + " | F1max | queries | database |\n"
+            "|" + "---|" * (len(ns) + 4))
+    title = f"NUSC-PR {result['scheme']} ({result['protocol']} protocol), {result['query_set']} queries"
+    return f"{title}\n\n{head}\n" + "\n".join(lines)

@@ -1,0 +1,107 @@
+"""The on-disk NUSC-PR split: a folder of JSON files, documented in docs/nusc-pr.md.
+
+    DIR/manifest.json              every parameter, counts and flags per location, a content hash
+    DIR/<abbr>/database.json       tokens, positions (x, y, z), timestamps of the database frames
+    DIR/<abbr>/train.json          training queries with their positives and negatives (sample tokens)
+    DIR/<abbr>/val.json, test.json queries with ground truth = indices into database.json's lists
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import msgspec
+import numpy as np
+
+from ..errors import EINetError
+from ..io import write_json
+from ..nuscenes.schema import LOCATION_ABBR
+from .split import LocationSplit, QuerySet
+
+FORMAT = "nusc-pr/1"
+SETS = ("database", "train", "val", "test")
+
+
+def _set_record(split: LocationSplit, frames_idx: np.ndarray) -> dict:
+    f = split.frames
+    return {"tokens": [f.tokens[i] for i in frames_idx],
+            "positions": f.positions[frames_idx].tolist(),
+            "timestamps": f.timestamps[frames_idx].tolist()}
+
+
+def _query_record(split: LocationSplit, q: QuerySet) -> dict:
+    rec = _set_record(split, q.frames)
+    tok = split.frames.tokens
+    if q.ground_truth is not None:
+        rec["ground_truth"] = [g.tolist() for g in q.ground_truth]
+    if q.positives is not None:
+        rec["positives"] = [[tok[i] for i in p] for p in q.positives]
+        rec["negatives"] = [[tok[i] for i in n] for n in q.negatives]
+    return rec
+
+
+def write_split(out: str | Path, manifest: dict, splits: list[LocationSplit]) -> dict:
+    """Write every location's files, then the manifest (with the hash of all of them) last."""
+    out = Path(out)
+    digest = hashlib.sha256()
+    for split in splits:
+        folder = out / LOCATION_ABBR[split.frames.location]
+        shutil.rmtree(folder, ignore_errors=True)
+        records = {"database": _set_record(split, split.database), "train": _query_record(split, split.train),
+                   "val": _query_record(split, split.val), "test": _query_record(split, split.test)}
+        for name in SETS:
+            data = msgspec.json.encode(records[name])
+            digest.update(f"{folder.name}/{name}.json\n".encode())
+            digest.update(data)
+            write_json(folder / f"{name}.json", records[name], indent=-1)
+    manifest = {**manifest, "content_sha256": digest.hexdigest()}
+    write_json(out / "manifest.json", manifest)
+    return manifest
+
+
+@dataclass
+class SplitSet:
+    tokens: list[str]
+    positions: np.ndarray
+    timestamps: np.ndarray
+    ground_truth: list[np.ndarray] | None = None
+    positives: list[list[str]] | None = None
+    negatives: list[list[str]] | None = None
+
+    def __len__(self) -> int:
+        return len(self.tokens)
+
+
+class _SetFile(msgspec.Struct):
+    tokens: list[str]
+    positions: list[tuple[float, float, float]]
+    timestamps: list[int]
+    ground_truth: list[list[int]] | None = None
+    positives: list[list[str]] | None = None
+    negatives: list[list[str]] | None = None
+
+
+def load_manifest(split_dir: str | Path) -> dict:
+    path = Path(split_dir) / "manifest.json"
+    if not path.is_file():
+        raise EINetError(f"{path}: not a NUSC-PR split (no manifest.json); build one with `einet benchmark build`")
+    manifest = msgspec.json.decode(path.read_bytes())
+    if manifest.get("format") != FORMAT:
+        raise EINetError(f"{path}: format {manifest.get('format')!r} is not {FORMAT!r}")
+    return manifest
+
+
+def load_set(split_dir: str | Path, location: str, name: str) -> SplitSet:
+    path = Path(split_dir) / LOCATION_ABBR[location] / f"{name}.json"
+    if not path.is_file():
+        raise EINetError(f"{path}: missing from the split")
+    try:
+        rec = msgspec.json.decode(path.read_bytes(), type=_SetFile)
+    except msgspec.DecodeError as err:
+        raise EINetError(f"{path}: {err}") from None
+    gt = None if rec.ground_truth is None else [np.asarray(g, np.int64) for g in rec.ground_truth]
+    return SplitSet(rec.tokens, np.asarray(rec.positions, float).reshape(-1, 3),
+                    np.asarray(rec.timestamps, np.int64), gt, rec.positives, rec.negatives)

@@ -1,0 +1,34 @@
+"""`einet show`: a picture of one frame (six images and the LiDAR range image)."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("show", help="draw one frame: six camera images and the LiDAR range image",
+                       description="Write a PNG of one keyframe: the six camera images in the clockwise order "
+                                   "used everywhere and the 32 x 1056 LiDAR range image.")
+    p.add_argument("--dataroot", required=True, help="nuScenes-format dataroot")
+    p.add_argument("--version", default="v1.0-trainval", help="table folder name (default: v1.0-trainval)")
+    p.add_argument("--token", help="sample token (default: the first keyframe); an index like '#120' also works")
+    p.add_argument("--out", required=True, help="PNG to write")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..errors import DatasetError
+    from ..nuscenes import NuScenesReader
+    from ..report.frame_figure import frame_figure
+
+    reader = NuScenesReader(args.dataroot, args.version)
+    frames = reader.frames()
+    if args.token is None:
+        frame = frames[0]
+    elif args.token.startswith("#"):
+        frame = frames[int(args.token[1:])]
+    else:
+        match = [f for f in frames if f.sample_token == args.token]
+        if not match:
+            raise DatasetError(f"sample token {args.token!r} is not a keyframe of {reader.dataroot}/{args.version}")
+        frame = match[0]
+    print(frame_figure(reader, frame, args.out))
+    return 0

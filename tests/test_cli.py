@@ -1,0 +1,69 @@
+"""The `einet` command: help, version, errors with exit code 2, and the benchmark steps end to end."""
+
+import json
+
+import numpy as np
+import pytest
+
+from einet import __version__
+from einet.cli import main
+from einet.nuscenes import NuScenesReader
+
+
+def test_help_and_version(capsys):
+    assert main([]) == 0
+    assert "synth" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0 and __version__ in capsys.readouterr().out
+    for cmd in (["synth", "--help"], ["benchmark", "build", "--help"], ["show", "--help"]):
+        with pytest.raises(SystemExit):
+            main(cmd)
+        assert "--" in capsys.readouterr().out
+
+
+def test_bad_dataroot_exits_2_with_the_path(tmp_path, capsys):
+    assert main(["info", "--dataroot", str(tmp_path / "nowhere")]) == 2
+    assert "nowhere" in capsys.readouterr().err
+
+
+def test_info_and_show(micro_world, tmp_path, capsys):
+    assert main(["info", "--dataroot", str(micro_world)]) == 0
+    assert "boston-seaport" in capsys.readouterr().out
+    out = tmp_path / "frame.png"
+    assert main(["show", "--dataroot", str(micro_world), "--token", "#7", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["show", "--dataroot", str(micro_world), "--token", "f" * 32, "--out", str(out)]) == 2
+
+
+def test_benchmark_build_stats_evaluate(tables_world, tmp_path, capsys):
+    split = tmp_path / "split"
+    assert main(["benchmark", "build", "--dataroot", str(tables_world), "--locations", "boston-seaport",
+                 "--out", str(split)]) == 0
+    assert "| boston-seaport |" in capsys.readouterr().out
+    png = tmp_path / "map.png"
+    assert main(["benchmark", "stats", "--split", str(split), "--png", str(png)]) == 0
+    assert png.stat().st_size > 10000
+    # An oracle descriptor (the true position) finds the place; noise makes it worse, never better.
+    reader = NuScenesReader(tables_world)
+    tokens = np.array(reader.sample_tokens)
+    oracle = tmp_path / "oracle.npz"
+    np.savez(oracle, tokens=tokens, descriptors=reader.positions[:, :2].astype(np.float32))
+    result = tmp_path / "result.json"
+    assert main(["benchmark", "evaluate", "--split", str(split), "--descriptors", str(oracle),
+                 "--out", str(result)]) == 0
+    assert "AR@1" in capsys.readouterr().out
+    r = json.loads(result.read_text())["locations"]["boston-seaport"]
+    assert r["recall_at"]["1"] == 100.0 and r["f1_max"] > 0.9
+    noisy = tmp_path / "noisy.npz"
+    rng = np.random.default_rng(0)
+    np.savez(noisy, tokens=tokens, descriptors=(reader.positions[:, :2] + rng.normal(0, 30, (len(tokens), 2)))
+             .astype(np.float32))
+    assert main(["benchmark", "evaluate", "--split", str(split), "--descriptors", str(noisy), "--out",
+                 str(result)]) == 0
+    assert json.loads(result.read_text())["locations"]["boston-seaport"]["recall_at"]["1"] < 60
+    partial = tmp_path / "partial.npz"
+    np.savez(partial, tokens=tokens[:10], descriptors=np.zeros((10, 2), np.float32))
+    capsys.readouterr()
+    assert main(["benchmark", "evaluate", "--split", str(split), "--descriptors", str(partial)]) == 2
+    assert "no descriptor for" in capsys.readouterr().err
