@@ -18,11 +18,17 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
+# Until `einet demo` exists: the most complete pipeline so far (world, NUSC-PR, training-free baselines).
 demo: $(STAMP)
 	$(BIN)/einet synth --out data/synth-small --preset small
 	$(BIN)/einet info --dataroot data/synth-small --version v1.0-trainval
+	$(BIN)/einet benchmark build --dataroot data/synth-small --version v1.0-trainval --protocol strict \
+		--out data/nusc-pr-strict
+	$(BIN)/einet benchmark stats --split data/nusc-pr-strict --png data/nusc-pr-strict.png
+	$(BIN)/python benchmarks/world_difficulty.py --dataroot data/synth-small
 
 test: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest -q
 
 test-all: $(STAMP)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -33,6 +35,19 @@ def save(name: str, payload: dict) -> Path:
     path = RESULTS / f"{name}.json"
     write_json(path, {"machine": machine(), **payload})
     return path
+
+
+@contextlib.contextmanager
+def dataroot_or_world(dataroot: str | None, preset: str, **generate_kwargs):
+    """The given dataroot, or a synthetic world generated into a temporary folder for this run."""
+    if dataroot is not None:
+        yield dataroot
+        return
+    from einet.synth import generate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        generate(tmp, preset, progress=False, **generate_kwargs)
+        yield tmp
 
 
 def measure_in_subprocess(code: str) -> dict:

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import measure_in_subprocess, print_table, save  # noqa: E402
+from _common import dataroot_or_world, measure_in_subprocess, print_table, save  # noqa: E402
 
 _TEMPLATE = """
 import json, resource, time
@@ -43,29 +42,25 @@ def main(argv=None) -> dict:
     parser.add_argument("--version", default="v1.0-trainval")
     parser.add_argument("--repeat", type=int, default=1, help="runs per loader, best kept (default: 1)")
     args = parser.parse_args(argv)
-    tmp = None
-    if args.dataroot is None:
-        from einet.synth import generate
+    with dataroot_or_world(args.dataroot, "trainval", metadata_only=True) as dataroot:
+        return run(dataroot, args.version, args.repeat)
 
-        tmp = tempfile.TemporaryDirectory()
-        args.dataroot = tmp.name
-        generate(args.dataroot, "trainval", metadata_only=True, progress=False)
+
+def run(dataroot: str, version: str, repeat: int) -> dict:
     results = {}
     for name, body in (("einet reader", EINET), ("einet reader + Frame objects", EINET_FRAMES),
                        ("nuscenes-devkit NuScenes()", DEVKIT)):
-        code = _TEMPLATE.format(body=body.format(root=args.dataroot, version=args.version))
-        runs = [measure_in_subprocess(code) for _ in range(args.repeat)]
+        code = _TEMPLATE.format(body=body.format(root=dataroot, version=version))
+        runs = [measure_in_subprocess(code) for _ in range(repeat)]
         results[name] = min(runs, key=lambda r: r["seconds"])
     ref = results["nuscenes-devkit NuScenes()"]
     rows = [[name, r["keyframes"], f"{r['seconds']:.2f}", f"{r['peak_mb']:.0f}",
              f"{ref['seconds'] / r['seconds']:.2f}x", f"{r['peak_mb'] / ref['peak_mb']:.2f}"]
             for name, r in results.items()]
-    print_table(f"Loading {args.dataroot} ({args.version}), best of {args.repeat}",
+    print_table(f"Loading {dataroot} ({version}), best of {repeat}",
                 ["loader", "keyframes", "seconds", "peak MB", "speed-up vs devkit", "memory vs devkit"], rows)
-    path = save("reader_vs_devkit", {"dataroot": args.dataroot, "version": args.version, "results": results})
+    path = save("reader_vs_devkit", {"dataroot": dataroot, "version": version, "results": results})
     print(f"\nwritten {path}")
-    if tmp is not None:
-        tmp.cleanup()
     return results
 
 

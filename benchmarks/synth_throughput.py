@@ -40,8 +40,8 @@ def ray_throughput(n_rays: int = 2_000_000) -> dict:
     t = time.perf_counter()
     hits = scene.cast(origin, dirs)
     ours = time.perf_counter() - t
-    mesh = trimesh.Trimesh(vertices=scene.triangles.reshape(-1, 3), faces=np.arange(len(scene.triangles) * 3).reshape(-1, 3),
-                           process=False)
+    faces = np.arange(len(scene.triangles) * 3).reshape(-1, 3)
+    mesh = trimesh.Trimesh(vertices=scene.triangles.reshape(-1, 3), faces=faces, process=False)
     ref = RayMeshIntersector(mesh)
     origins = np.broadcast_to(origin, dirs.shape)
     t = time.perf_counter()
@@ -73,8 +73,9 @@ def main(argv=None) -> dict:
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
     rays = ray_throughput()
+    ratio = rays["ours_rays_per_s"] / rays["trimesh_rays_per_s"]
     print_table("Ray casting (one core, small-preset city)", ["implementation", "rays/s", "ratio"], [
-        ["einet RayScene (embreex)", f"{rays['ours_rays_per_s'] / 1e6:.2f} M", f"{rays['ours_rays_per_s'] / rays['trimesh_rays_per_s']:.2f}x"],
+        ["einet RayScene (embreex)", f"{rays['ours_rays_per_s'] / 1e6:.2f} M", f"{ratio:.2f}x"],
         ["trimesh RayMeshIntersector", f"{rays['trimesh_rays_per_s'] / 1e6:.2f} M", "1.00x"]])
     runs = [generation(p, args.workers) for p in args.presets.split(",")]
     print_table(f"World generation ({args.workers} workers; rays = LiDAR + camera rays incl. shading and JPEG)",

@@ -116,3 +116,15 @@ def _scene_samples(nusc, scene):
         sample = nusc.get("sample", tok)
         yield sample
         tok = sample["next"]
+
+
+def test_map_masks_put_every_drive_on_the_road(both):
+    """The devkit reads our semantic-prior PNGs with its own convention (0.1 m/pixel, origin bottom-left)."""
+    nusc, reader = both
+    frames = reader.frames()
+    for record in nusc.map:
+        mask = record["mask"]
+        logs = set(record["log_tokens"])
+        xy = np.array([f.position[:2] for f in frames if f.log_token in logs])
+        assert mask.is_on_mask(xy[:, 0], xy[:, 1]).mean() > 0.99
+        assert not mask.is_on_mask(xy[:, 0] + 30, xy[:, 1] + 30).all()

@@ -7,8 +7,16 @@ import pytest
 import torch
 
 from einet.geometry import (
-    RangeImageSpec, compose, invert_transform, make_transform, matrix_to_quat, pinhole_project, quat_to_matrix,
-    range_image, spherical_project, transform_points,
+    RangeImageSpec,
+    compose,
+    invert_transform,
+    make_transform,
+    matrix_to_quat,
+    pinhole_project,
+    quat_to_matrix,
+    range_image,
+    spherical_project,
+    transform_points,
 )
 
 S = math.sqrt(0.5)

@@ -1,11 +1,9 @@
 """einet.nuscenes: the reader's frames, and a named error for every kind of bad input."""
 
 import json
-import shutil
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from einet.errors import DatasetError, SensorFileError
 from einet.nuscenes import CAMERAS, NuScenesReader, read_image, read_lidar

@@ -5,7 +5,6 @@ import json
 from datetime import datetime, timedelta, timezone
 
 import numpy as np
-import pytest
 
 from einet.nuscenes import NuScenesReader, read_lidar
 from einet.nuscenes.schema import TABLES
@@ -103,3 +102,26 @@ def test_revisits_overlap_across_logs(tiny_world):
     print(f"revisits: {result}")
     assert result["pairs"] >= 5
     assert result["median_overlap"] > 0.5
+
+
+def test_drives_stop_go_and_revisit_in_both_directions(tiny_world):
+    reader = NuScenesReader(tiny_world, VERSION)
+    frames = reader.frames()
+    speeds, headings = [], []
+    for a, b in zip(frames, frames[1:]):
+        if a.scene_token == b.scene_token:
+            speeds.append(np.linalg.norm(b.position - a.position) / ((b.timestamp - a.timestamp) / 1e6))
+    speeds = np.array(speeds)
+    assert speeds.max() <= 12.5 and (speeds < 0.3).any() and (speeds > 6).any()
+    for f in frames:
+        forward = f.lidar.sensor_to_global[:3, 1]  # LIDAR_TOP's y axis looks forward
+        headings.append(np.arctan2(forward[1], forward[0]))
+    xy = np.array([f.position[:2] for f in frames])
+    logs = np.array([f.log_token for f in frames])
+    from scipy.spatial import cKDTree
+
+    # Within the 9 m ground-truth radius, other logs pass in the same and in the opposite direction
+    # (the opposite carriageway lies at least one lane width, 3.5 m, away).
+    pairs = [(i, j) for i, j in cKDTree(xy).query_pairs(9.0) if logs[i] != logs[j]]
+    turn = np.array([abs((headings[i] - headings[j] + np.pi) % (2 * np.pi) - np.pi) for i, j in pairs])
+    assert (turn < 0.5).sum() > 20 and (turn > np.pi - 0.5).sum() > 20

@@ -5,8 +5,7 @@ import json
 import msgspec
 import pytest
 
-from einet.nuscenes import NuScenesReader
-from einet.nuscenes import tables
+from einet.nuscenes import NuScenesReader, tables
 from einet.nuscenes.tables import ROW_TYPES, load_table
 
 

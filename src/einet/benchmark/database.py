@@ -7,7 +7,6 @@ The released `split_dataset.py` refits a nearest-neighbour index on the whole da
 
 from __future__ import annotations
 
-
 import numpy as np
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_path
+from ..report.figures import pyplot, save_figure
 from .files import load_manifest, load_set
 
 COLUMNS = ("frames", "database", "train", "val", "test", "test_without_ground_truth")
@@ -27,13 +27,8 @@ def counts_table(split_dir: str | Path) -> str:
 
 def split_map(split_dir: str | Path, location: str, out: str | Path) -> Path:
     """PNG of a location's database and query positions (metres, the location's map frame)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     m = load_manifest(split_dir)
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = pyplot().subplots(figsize=(8, 8))
     styles = {"database": ("0.6", 10, "o"), "train": ("tab:blue", 8, "^"), "val": ("tab:orange", 10, "s"),
               "test": ("tab:red", 10, "x")}
     for name, (colour, size, marker) in styles.items():
@@ -53,8 +48,4 @@ def split_map(split_dir: str | Path, location: str, out: str | Path) -> Path:
     ax.set_title(f"{location}: NUSC-PR {m['scheme']}, {m['protocol']} protocol")
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=90, format="png")
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=90)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 from ..nuscenes.schema import LOCATIONS
+from .common import add_dataroot_args
 
 
 def register(sub) -> None:
@@ -15,8 +16,7 @@ def register(sub) -> None:
     b = cmds.add_parser("build", help="build supervised or self-supervised splits for the four locations",
                         description="Build a NUSC-PR split and write it as JSON with a manifest of every "
                                     "parameter, the counts and a content hash. Defaults are the paper's.")
-    b.add_argument("--dataroot", required=True)
-    b.add_argument("--version", default="v1.0-trainval")
+    add_dataroot_args(b)
     b.add_argument("--scheme", choices=["supervised", "self-supervised"], default="supervised")
     b.add_argument("--protocol", choices=["paper", "strict"], default="paper",
                    help="paper: as the released scripts (database from all dates); strict: database only "

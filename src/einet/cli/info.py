@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from collections import Counter, defaultdict
 
+from .common import add_dataroot_args
+
 
 def register(sub) -> None:
     p = sub.add_parser("info", help="summarise a nuScenes-format dataroot: scenes, keyframes, dates per location",
                        description="Read a nuScenes-format dataroot with einet's reader and print, per location, "
                                    "the number of logs, scenes and keyframes and the span of dates.")
-    p.add_argument("--dataroot", required=True, help="nuScenes-format dataroot (real or synthetic)")
-    p.add_argument("--version", default="v1.0-trainval", help="table folder name (default: v1.0-trainval)")
+    add_dataroot_args(p)
     p.set_defaults(func=run)
 
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from .common import add_dataroot_args
+
 
 def register(sub) -> None:
     p = sub.add_parser("show", help="draw one frame: six camera images and the LiDAR range image",
                        description="Write a PNG of one keyframe: the six camera images in the clockwise order "
                                    "used everywhere and the 32 x 1056 LiDAR range image.")
-    p.add_argument("--dataroot", required=True, help="nuScenes-format dataroot")
-    p.add_argument("--version", default="v1.0-trainval", help="table folder name (default: v1.0-trainval)")
+    add_dataroot_args(p)
     p.add_argument("--token", help="sample token (default: the first keyframe); an index like '#120' also works")
     p.add_argument("--out", required=True, help="PNG to write")
     p.set_defaults(func=run)

@@ -29,6 +29,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from ..errors import EINetError
     from ..synth import generate
 
     overrides = {}
@@ -36,12 +37,11 @@ def run(args) -> int:
         try:
             w, h = (int(v) for v in args.image_size.lower().split("x"))
         except ValueError:
-            raise SystemExit(f"einet synth: error: --image-size must look like 480x270, got {args.image_size!r}")
+            raise EINetError(f"--image-size must look like 480x270, got {args.image_size!r}") from None
         overrides.update(image_width=w, image_height=h)
     preset = "trainval" if args.scale == "trainval" else args.preset
     if preset == "trainval" and not args.metadata_only:
-        raise SystemExit("einet synth: error: --scale trainval needs --metadata-only (sensor files at that scale "
-                         "would take hours here)")
+        raise EINetError("--scale trainval needs --metadata-only (sensor files at that scale would take hours here)")
     manifest = generate(args.out, preset=preset, seed=args.seed, metadata_only=args.metadata_only,
                         workers=args.workers, force=args.force, progress=not args.quiet, **overrides)
     summary = {k: manifest[k] for k in ("preset", "seed", "version", "logs", "scenes", "keyframes", "seconds")}

@@ -5,6 +5,13 @@ camera and the spherical (range-image) projection. Functions take either array t
 same type; torch inputs keep their device and autograd graph.
 """
 
+from .projection import (
+    RangeImageSpec,
+    nearest_per_pixel,
+    pinhole_project,
+    range_image,
+    spherical_project,
+)
 from .transforms import (
     compose,
     invert_transform,
@@ -12,13 +19,6 @@ from .transforms import (
     matrix_to_quat,
     quat_to_matrix,
     transform_points,
-)
-from .projection import (
-    RangeImageSpec,
-    nearest_per_pixel,
-    pinhole_project,
-    range_image,
-    spherical_project,
 )
 
 __all__ = [

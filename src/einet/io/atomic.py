@@ -9,7 +9,6 @@ from pathlib import Path
 
 import msgspec
 
-
 # mkstemp creates files readable by the owner only; datasets and results are meant to be shared.
 _UMASK = os.umask(0)
 os.umask(_UMASK)

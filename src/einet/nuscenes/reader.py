@@ -213,8 +213,9 @@ class NuScenesReader:
                                        f"{self._calibs[calib].token!r}: field 'camera_intrinsic' must be 3x3 "
                                        f"for {channel}")
                 w, h = self._sd_size[r]
-                sensors.append(SensorFrame(channel, self._sd_token[r].decode(), self._filename[r], int(self._sd_time[r]),
-                                           self._sensor_to_ego[calib], self._ego_to_global[r], k, int(w), int(h)))
+                sensors.append(SensorFrame(channel, self._sd_token[r].decode(), self._filename[r],
+                                           int(self._sd_time[r]), self._sensor_to_ego[calib],
+                                           self._ego_to_global[r], k, int(w), int(h)))
             frames.append(Frame(tok, scene.token, scene.name, scene.location, scene.log_token, scene.date,
                                 int(self.timestamps[f]), sensors[0], tuple(sensors[1:])))
         return frames

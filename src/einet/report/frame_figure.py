@@ -8,18 +8,13 @@ import numpy as np
 
 from ..geometry import range_image
 from ..geometry.projection import LIDAR_RANGE_SPEC
-from ..io import atomic_path
 from ..nuscenes import Frame, NuScenesReader, read_image, read_lidar
+from .figures import pyplot, save_figure
 
 
 def frame_figure(reader: NuScenesReader, frame: Frame, out: str | Path) -> Path:
     """Write a PNG of the frame; the range image uses the project's LiDAR projection (32 x 1056)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(15, 7.2))
+    fig = pyplot().figure(figsize=(15, 7.2))
     grid = fig.add_gridspec(3, 3, height_ratios=[1, 1, 0.75])
     for i, cam in enumerate(frame.cameras):
         ax = fig.add_subplot(grid[i // 3, i % 3])
@@ -35,8 +30,4 @@ def frame_figure(reader: NuScenesReader, frame: Frame, out: str | Path) -> Path:
     fig.colorbar(shown, ax=ax, fraction=0.02, pad=0.01)
     fig.suptitle(f"{frame.location} · {frame.scene_name} · {frame.date} · sample {frame.sample_token[:8]}")
     fig.tight_layout()
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=80, format="png")
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

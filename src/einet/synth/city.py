@@ -15,7 +15,6 @@ import numpy as np
 
 from .materials import Material, MaterialBank
 
-
 MAP_MARGIN = 100.0
 
 

@@ -29,13 +29,13 @@ class Lighting:
     noise: float  # image noise sigma, 0..1 scale
 
     @staticmethod
-    def random(rng: np.random.Generator, hour: float) -> "Lighting":
+    def random(rng: np.random.Generator, hour: float) -> Lighting:
         elevation = np.radians(max(8.0, 70.0 * np.sin(np.pi * (hour - 6.0) / 13.0)))
         azimuth = rng.uniform(0, 2 * np.pi)
         sun = (np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation))
         warm = max(0.0, 1.0 - abs(hour - 12.5) / 6.0)  # midday is neutral, mornings/evenings warm
         cast = np.array([1.0 + 0.25 * (1 - warm), 1.0, 1.0 - 0.25 * (1 - warm)]) * rng.uniform(0.92, 1.08, 3)
-        haze = float(rng.choice([rng.uniform(250, 600), rng.uniform(90, 200)], p=[0.7, 0.3]))
+        haze = float(rng.choice([rng.uniform(300, 700), rng.uniform(120, 250)], p=[0.8, 0.2]))
         return Lighting(tuple(sun), float(rng.uniform(0.35, 0.55)), float(rng.uniform(0.75, 1.25)),
                         tuple(cast), haze, tuple(rng.uniform(0.65, 0.85) * np.ones(3)),
                         float(rng.uniform(0.01, 0.03)))

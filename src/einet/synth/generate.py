@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from ..io import write_bytes, write_json
 from ..nuscenes.schema import TABLES
-from .plan import LogPlan, location_city, make_token, plan_location
+from .plan import location_city, make_token, plan_location
 from .presets import WorldPreset, get_preset
 from .records import log_tables, static_tables
 from .render import render_log, road_mask

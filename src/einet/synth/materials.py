@@ -28,7 +28,7 @@ class Material:
     stripe: float = 0.0  # amplitude of horizontal banding
 
     @staticmethod
-    def facade(rng: np.random.Generator, uniform: bool = False) -> "Material":
+    def facade(rng: np.random.Generator, uniform: bool = False) -> Material:
         if uniform:
             return Material((0.62, 0.62, 0.60), 0.45, window_spacing=3.0, floor_height=3.2)
         base = _FACADE_PALETTE[rng.integers(len(_FACADE_PALETTE))] * rng.uniform(0.75, 1.1)
@@ -38,7 +38,7 @@ class Material:
                         floor_height=float(rng.uniform(2.8, 4.0)), stripe=float(rng.choice([0.0, 0.25])))
 
     @staticmethod
-    def plain(albedo, intensity: float, kind: str) -> "Material":
+    def plain(albedo, intensity: float, kind: str) -> Material:
         return Material(tuple(albedo), intensity, kind=kind)
 
 

@@ -23,7 +23,8 @@ def parked_cars(city: City, rng: np.random.Generator, occupancy: float = 0.5) ->
     cars = []
     for x, y, heading in city.parking[rng.random(len(city.parking)) < occupancy]:
         size = _CAR_SIZE[[0, 1, 2]] if heading == 0.0 else _CAR_SIZE[[1, 0, 2]]
-        cars.append(Box(np.array([x, y, 0.2 + size[2] / 2]), size * rng.uniform(0.9, 1.1), int(rng.choice(city.car_materials))))
+        scaled = size * rng.uniform(0.9, 1.1)
+        cars.append(Box(np.array([x, y, 0.2 + size[2] / 2]), scaled, int(rng.choice(city.car_materials))))
     return cars
 
 

@@ -61,6 +61,18 @@ class LogPlan:
         return self.start_us + np.round(np.asarray(offset_s) * 1e6).astype(np.int64)
 
 
+def log_days(n_logs: int, span_days: int, rng: np.random.Generator) -> np.ndarray:
+    """Recording day of each log: half of them in the first 45 days, the rest spread up to `span_days`.
+
+    Both NUSC-PR date thresholds (50 and 105 days) then leave drives on each side, and the database of the
+    strict protocol (frames before the threshold) covers the streets well enough to be searched.
+    """
+    early = (n_logs + 1) // 2
+    first = np.linspace(0, 45, early) + np.r_[0, rng.uniform(-2, 2, early - 1)]
+    later = np.linspace(55, span_days, n_logs - early) + rng.uniform(-3, 3, n_logs - early)
+    return np.clip(np.round(np.concatenate([first, later])), 0, span_days).astype(int)
+
+
 def location_city(preset: WorldPreset, seed: int, location_index: int) -> City:
     return build_city(preset.city, rng_for(seed, 1, location_index))
 
@@ -71,9 +83,7 @@ def plan_location(preset: WorldPreset, seed: int, location_index: int, city: Cit
     start_day, utc_offset, vehicle = _LOCATION_CLOCK[location]
     n_logs = preset.logs_per_location[location_index]
     rng = rng_for(seed, 2, location_index)
-    # Spread logs over the span: the first on day 0, the rest jittered, so every date threshold splits them.
-    days = np.linspace(0, preset.span_days, n_logs) + np.r_[0, rng.uniform(-3, 3, n_logs - 1)]
-    days = np.clip(np.round(days), 0, preset.span_days).astype(int)
+    days = log_days(n_logs, preset.span_days, rng)
     logs, scene_number = [], first_scene_number
     for k in range(n_logs):
         log_rng = rng_for(seed, 3, location_index, k)

@@ -36,8 +36,9 @@ PRESETS: dict[str, WorldPreset] = {
     "tiny": WorldPreset("tiny", ("boston-seaport",), (6,), (12,),
                         CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),
                         image_width=192, image_height=108),
-    "small": WorldPreset("small", LOCATIONS, (8, 8, 8, 8), (16, 16, 16, 16), CityConfig(),
-                         image_width=256, image_height=144),
+    "small": WorldPreset("small", LOCATIONS, (12, 12, 12, 12), (24, 24, 24, 24),
+                         CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),
+                         image_width=192, image_height=108),
     # nuScenes v1.0-trainval proportions: 850 scenes in 68 logs, about 34k keyframes (metadata only).
     "trainval": WorldPreset("trainval", LOCATIONS, (37, 14, 9, 8), (468, 170, 110, 102),
                             CityConfig(blocks_x=8, blocks_y=8)),

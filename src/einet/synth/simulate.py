@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import transform_points
 from .city import City
 from .drive import Lighting
 from .mesh import Hits, RayScene
@@ -73,7 +72,3 @@ def expected_colours(scene: RayScene, city: City, cam_to_global: np.ndarray, poi
     hits = scene.cast(origin, d)
     visible = np.abs(hits.distance - dist) < 0.1
     return camera_colour(city, hits, lighting, day_of_year), visible
-
-
-def to_sensor(points_global: np.ndarray, sensor_to_global: np.ndarray) -> np.ndarray:
-    return transform_points(np.linalg.inv(sensor_to_global), points_global)

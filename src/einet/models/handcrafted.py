@@ -1,0 +1,102 @@
+"""Training-free descriptors, kept in the registry as sanity baselines (a floor for learned models).
+
+- `scan_context_lidar`: a Scan-Context-like polar grid of maximum point heights (rings x sectors), made
+  yaw-invariant by keeping the magnitudes of its first Fourier harmonics along the sectors (a yaw rotation
+  is a circular shift of the sectors, which leaves those magnitudes unchanged);
+- `colour_layout_camera`: the six images as coarse grids of mean colour, each image divided by its own
+  mean colour so exposure and colour cast cancel out;
+- `handcrafted_fusion`: both, each L2-normalised, concatenated with a modality weight.
+They have no parameters; `forward(batch)` follows the model interface of the registry.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from .registry import register_model
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+def _l2(x: torch.Tensor) -> torch.Tensor:
+    return nn.functional.normalize(x, dim=-1)
+
+
+class ScanContextLidar(nn.Module):
+    required_inputs = ("points",)
+
+    def __init__(self, rings: int = 20, sectors: int = 60, max_range: float = 60.0, harmonics: int = 6,
+                 sensor_height: float = 1.84):
+        super().__init__()
+        self.rings, self.sectors, self.max_range, self.harmonics = rings, sectors, max_range, harmonics
+        self.sensor_height = sensor_height
+
+    def polar_grid(self, points: torch.Tensor) -> torch.Tensor:
+        """(N, >=3) points in the LiDAR frame -> (rings, sectors) max height above the ground, 0 if empty."""
+        x, y, z = points[:, 0], points[:, 1], points[:, 2] + self.sensor_height
+        r = torch.sqrt(x * x + y * y)
+        keep = (r > 2.0) & (r < self.max_range)
+        ring = (r[keep] / self.max_range * self.rings).long().clamp(max=self.rings - 1)
+        sector = ((torch.atan2(y[keep], x[keep]) + math.pi) / (2 * math.pi) * self.sectors).long()
+        sector = sector.clamp(max=self.sectors - 1)
+        grid = torch.zeros(self.rings * self.sectors, dtype=points.dtype, device=points.device)
+        grid = grid.scatter_reduce(0, ring * self.sectors + sector, z[keep].clamp(min=0), "amax")
+        return grid.view(self.rings, self.sectors)
+
+    def forward(self, batch: dict) -> dict:
+        out = []
+        for pts in batch["points"]:
+            grid = self.polar_grid(pts)
+            spectrum = torch.fft.rfft(grid, dim=1).abs()[:, : self.harmonics] / self.sectors
+            out.append(spectrum.flatten())
+        return {"descriptor": _l2(torch.stack(out))}
+
+
+class ColourLayoutCamera(nn.Module):
+    required_inputs = ("images",)
+
+    def __init__(self, grid: tuple[int, int] = (4, 8)):
+        super().__init__()
+        self.grid = grid
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 1, 3, 1, 1), persistent=False)
+
+    def forward(self, batch: dict) -> dict:
+        rgb = batch["images"] * self.std + self.mean  # (B, 6, 3, H, W) back to 0..1
+        b, v = rgb.shape[:2]
+        cells = nn.functional.adaptive_avg_pool2d(rgb.flatten(0, 1), self.grid).view(b, v, 3, -1)
+        cells = cells / cells.mean(dim=-1, keepdim=True).clamp(min=1e-3)  # per image: cancel exposure and cast
+        return {"descriptor": _l2((cells - 1).flatten(1))}
+
+
+class HandcraftedFusion(nn.Module):
+    required_inputs = ("points", "images")
+
+    def __init__(self, lidar_weight: float = 0.5, **lidar_kwargs):
+        super().__init__()
+        self.lidar, self.camera = ScanContextLidar(**lidar_kwargs), ColourLayoutCamera()
+        self.lidar_weight = lidar_weight
+
+    def forward(self, batch: dict) -> dict:
+        w = self.lidar_weight
+        lidar, camera = self.lidar(batch)["descriptor"], self.camera(batch)["descriptor"]
+        return {"descriptor": _l2(torch.cat([math.sqrt(w) * lidar, math.sqrt(1 - w) * camera], dim=1))}
+
+
+@register_model
+def scan_context_lidar(**kw) -> ScanContextLidar:
+    return ScanContextLidar(**kw)
+
+
+@register_model
+def colour_layout_camera(**kw) -> ColourLayoutCamera:
+    return ColourLayoutCamera(**kw)
+
+
+@register_model
+def handcrafted_fusion(**kw) -> HandcraftedFusion:
+    return HandcraftedFusion(**kw)

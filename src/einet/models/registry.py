@@ -1,0 +1,36 @@
+"""The model registry: `create_model(name, **overrides)` builds any registered model without downloading.
+
+Modelled on timm's `@register_model`: a model module decorates a factory function; the registry maps the
+name to it. Every model takes a batch dict and returns {"descriptor": (B, D) L2-normalised, ...}, and
+declares the batch keys it reads in `required_inputs`, so one dataset feeds every model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+_REGISTRY: dict[str, Callable] = {}
+
+
+def register_model(fn: Callable) -> Callable:
+    name = fn.__name__
+    if name in _REGISTRY:
+        raise ValueError(f"model {name!r} is registered twice")
+    _REGISTRY[name] = fn
+    return fn
+
+
+def list_models() -> list[str]:
+    _import_all()
+    return sorted(_REGISTRY)
+
+
+def create_model(name: str, **overrides):
+    _import_all()
+    if name not in _REGISTRY:
+        raise KeyError(f"unknown model {name!r}; registered: {sorted(_REGISTRY)}")
+    return _REGISTRY[name](**overrides)
+
+
+def _import_all() -> None:
+    from . import handcrafted  # noqa: F401  (registers on import)
