@@ -2,7 +2,8 @@
 
 The layout is pure data (boxes and spheres with material ids); `mesh.py` turns it into triangles.
 Districts make each modality ambiguous somewhere (shared/DESIGN.md §3):
-- `repeat`: every block has the same building geometry, but facades differ -> LiDAR alone is ambiguous;
+- `repeat`: every block has the same building geometry (and no poles or trees), but facades differ ->
+  LiDAR alone is ambiguous;
 - `uniform`: one facade material for every building, geometry random -> camera alone is ambiguous;
 - `mixed`: random geometry and random facades.
 """
@@ -61,6 +62,13 @@ class City:
     def extent(self) -> tuple[float, float, float, float]:
         m = self.config.street_width
         return (self.street_x[0] - m, self.street_x[-1] + m, self.street_y[0] - m, self.street_y[-1] + m)
+
+    def district_at(self, x: float, y: float) -> str:
+        """District of the block whose area (sidewalks included) contains the point."""
+        size = self.config.block_size
+        i = int(np.clip((x - self.street_x[0]) // size, 0, self.config.blocks_x - 1))
+        j = int(np.clip((y - self.street_y[0]) // size, 0, self.config.blocks_y - 1))
+        return self.district_of_block[(i, j)]
 
     def is_road(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         half = self.config.street_width / 2
@@ -143,7 +151,8 @@ def _street_furniture(city: City, rng: np.random.Generator) -> None:
                     if not near_crossing:
                         kerb = line + side * (half + 0.8)
                         xy = (kerb, t) if axis == 0 else (t, kerb)
-                        kind = rng.random()
+                        # Repeating districts keep their geometry identical block to block: no poles or trees.
+                        kind = rng.random() if city.district_at(*xy) != "repeat" else 1.0
                         if kind < 0.35:
                             city.poles.append(Box(np.array([*xy, 3.5]), np.array([0.3, 0.3, 7.0]), pole_mat))
                         elif kind < 0.7:

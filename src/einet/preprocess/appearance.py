@@ -1,0 +1,54 @@
+"""Camera -> LiDAR: appearance rendering. Each LiDAR point takes the colour of the pixel it projects to.
+
+A point seen by two cameras takes its colour from the one where it lies nearest the image centre (least
+lens distortion, most context); points no camera sees are flagged. The rendered range image carries range,
+R, G, B and the visibility flag (EINet-rC keeps only the range).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import pinhole_project, range_image, transform_points
+from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
+from .lidar import remove_close
+
+
+def bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Sample (H, W, C) at continuous pixel coordinates (pixel centres at +0.5), edges clamped."""
+    h, w = image.shape[:2]
+    x = np.clip(u - 0.5, 0, w - 1)
+    y = np.clip(v - 0.5, 0, h - 1)
+    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
+    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
+                      min_depth: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) RGB in 0..1 and (N,) visibility for LiDAR-frame points, from (C, H, W, 3) uint8 images."""
+    xyz = points[:, :3].astype(np.float64)
+    n = len(xyz)
+    best = np.full(n, np.inf)  # squared distance to the image centre of the camera chosen so far
+    rgb = np.zeros((n, 3))
+    for img, k, t in zip(images, intrinsics, lidar_to_cams):
+        h, w = img.shape[:2]
+        uv, depth = pinhole_project(transform_points(t, xyz), k)
+        inside = (depth > min_depth) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+        centre = ((uv[:, 0] - w / 2) / w) ** 2 + ((uv[:, 1] - h / 2) / h) ** 2
+        take = inside & (centre < best)
+        best[take] = centre[take]
+        rgb[take] = bilinear(img.astype(np.float64) / 255.0, uv[take, 0], uv[take, 1])
+    return rgb, np.isfinite(best)
+
+
+def rendered_range_image(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
+                         spec: RangeImageSpec = LIDAR_RANGE_SPEC) -> np.ndarray:
+    """(5, H, W) float32: range, R, G, B, visible (1 seen by a camera, 0 not), all -1 where no point."""
+    kept = remove_close(points)
+    rgb, visible = render_appearance(kept, images, intrinsics, lidar_to_cams)
+    features = np.concatenate([rgb, visible[:, None].astype(np.float64)], 1)
+    return range_image(kept[:, :3].astype(np.float64), spec, features=features).astype(np.float32)

@@ -1,0 +1,50 @@
+"""Pseudo depth -> range image, and reprojection: torch, batched, on any device, differentiable.
+
+The camera branch predicts a depth map per camera; back-projecting every pixel with the intrinsics, moving
+it to the LiDAR frame and projecting it spherically gives a 352 x 1056 range image (paper §III-B) that the
+OT-C module reads like a LiDAR scan. Gradients flow from the range image to the depth values; the nearest
+point wins each pixel by scatter (no Python loop over pixels or points).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ..geometry import range_image, transform_points
+from ..geometry.projection import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC, RangeImageSpec
+
+
+def pixel_rays(intrinsics: torch.Tensor, height: int, width: int) -> torch.Tensor:
+    """(B, C, H*W, 3) rays K^-1 [u + 0.5, v + 0.5, 1] through the pixel centres, with z = 1."""
+    v, u = torch.meshgrid(torch.arange(height, device=intrinsics.device, dtype=intrinsics.dtype) + 0.5,
+                          torch.arange(width, device=intrinsics.device, dtype=intrinsics.dtype) + 0.5,
+                          indexing="ij")
+    pix = torch.stack([u, v, torch.ones_like(u)], -1).reshape(-1, 3)
+    return pix @ torch.linalg.inv(intrinsics).transpose(-1, -2)
+
+
+def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_to_lidar: torch.Tensor,
+                             spec: RangeImageSpec = PSEUDO_RANGE_SPEC, valid: torch.Tensor | None = None
+                             ) -> torch.Tensor:
+    """(B, C, H, W) depths (metres along z) -> (B, 1, spec.height, spec.width) range image, -1 where empty.
+
+    intrinsics (B, C, 3, 3) at the depth maps' resolution; cam_to_lidar (B, C, 4, 4); valid an optional
+    (B, C, H, W) mask of pixels to use.
+    """
+    b, c, h, w = depth.shape
+    rays = pixel_rays(intrinsics, h, w)  # (B, C, HW, 3)
+    points_cam = rays * depth.reshape(b, c, h * w, 1)
+    points = transform_points(cam_to_lidar, points_cam).reshape(b, c * h * w, 3)
+    mask = None if valid is None else valid.reshape(b, c * h * w)
+    return range_image(points, spec, valid=mask)
+
+
+def reproject_range_image(points: torch.Tensor, relative_pose: torch.Tensor,
+                          spec: RangeImageSpec = LIDAR_RANGE_SPEC, valid: torch.Tensor | None = None
+                          ) -> torch.Tensor:
+    """Points (B, N, 3) of one scan moved into another frame by (B, 4, 4) poses, as a range image.
+
+    The range values are differentiable in the pose (the pixel a point lands in is not), which is what the
+    reprojection loss L_r needs to train PoseNet.
+    """
+    return range_image(transform_points(relative_pose, points), spec, valid=valid)

@@ -1,0 +1,101 @@
+"""The explicit interactions: sparse depth, appearance rendering, pseudo depth -> range, reprojection."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from einet.geometry import invert_transform, make_transform, range_image
+from einet.geometry.projection import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC, RangeImageSpec
+from einet.preprocess import (
+    lidar_range_image, pseudo_depth_range_image, remove_close, render_appearance, rendered_range_image,
+    reproject_range_image, sparse_depth,
+)
+
+# A camera looking along the LiDAR's y axis (forward): camera x = lidar x, camera y = -lidar z, z = lidar y.
+CAM_TO_LIDAR = make_transform(np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]), np.zeros(3))
+K = np.array([[50.0, 0, 32], [0, 50, 18], [0, 0, 1]])
+
+
+def test_remove_close_is_the_devkit_box():
+    pts = np.array([[1.0, 1.0, 0], [2.5, 0, 0], [0, -1.9, 5], [-3, 3, 0]])
+    assert remove_close(pts).tolist() == [[2.5, 0, 0], [-3, 3, 0]]
+    assert lidar_range_image(pts).shape == (1, 32, 1056)
+
+
+def test_sparse_depth_by_hand():
+    lidar_to_cam = invert_transform(CAM_TO_LIDAR)[None]
+    pts = np.array([[0.0, 10, 0], [0.0, 20, 0], [2.0, 10, -1], [0, -5, 0]])  # the second hides behind the first
+    depth = sparse_depth(pts, K[None], lidar_to_cam, 36, 64)
+    assert depth.shape == (1, 36, 64)
+    assert depth[0, 18, 32] == 10.0  # nearest wins; the point behind the camera is dropped
+    assert depth[0, 18 + 5, 32 + 10] == 10.0  # u = 32 + 50 * 2 / 10, v = 18 + 50 * 1 / 10
+    assert (depth > 0).sum() == 2
+
+
+def test_appearance_takes_the_camera_nearest_the_centre():
+    # Two cameras: the first looks forward, the second is turned 30 degrees to the right.
+    turn = make_transform(np.array([[math.cos(-0.52), -math.sin(-0.52), 0], [math.sin(-0.52), math.cos(-0.52), 0],
+                                    [0, 0, 1.0]]), np.zeros(3))
+    cams_to_lidar = np.stack([CAM_TO_LIDAR, turn @ CAM_TO_LIDAR])
+    lidar_to_cams = np.stack([invert_transform(t) for t in cams_to_lidar])
+    images = np.stack([np.full((36, 64, 3), 200, np.uint8), np.full((36, 64, 3), 50, np.uint8)])
+    pts = np.array([[0.0, 10, 0], [4.0, 10, 0], [6.0, 10, 0], [0, -10, 0]])
+    rgb, visible = render_appearance(pts, images, np.stack([K, K]), lidar_to_cams)
+    assert visible.tolist() == [True, True, True, False]
+    assert np.allclose(rgb[0], 200 / 255) and np.allclose(rgb[2], 50 / 255)  # 31 deg off: second camera's centre
+    ri = rendered_range_image(pts, images, np.stack([K, K]), lidar_to_cams)
+    assert ri.shape == (5, 32, 1056)
+    filled = ri[0] > 0
+    assert filled.sum() == 4 and set(np.unique(ri[4][filled])) == {0.0, 1.0}
+
+
+def test_pseudo_depth_range_image_by_hand_and_gradients():
+    h, w = 36, 64
+    depth = torch.full((1, 1, h, w), 10.0, requires_grad=True)
+    k = torch.tensor(K)[None, None]
+    t = torch.tensor(CAM_TO_LIDAR)[None, None]
+    ri = pseudo_depth_range_image(depth.double(), k, t, PSEUDO_RANGE_SPEC)
+    assert ri.shape == (1, 1, 352, 1056)
+    # Rays near the image centre look straight ahead: around column 528 (forward), range ~ depth = 10 m.
+    row = int((1 - (0 + math.radians(30)) / math.radians(40)) * 352)
+    window = ri[0, 0, row - 6:row + 7, 522:535]  # a camera pixel spans ~10 rows and ~3 columns here
+    assert window.max().item() == pytest.approx(10.0, abs=0.05) and window.min().item() >= -1
+    assert (ri > 0).sum() > 1000
+    ri.clamp(min=0).sum().backward()
+    assert depth.grad.abs().sum() > 0
+
+
+def test_pseudo_depth_batches_cameras_and_masks():
+    b, c, h, w = 2, 6, 22, 40
+    depth = torch.rand(b, c, h, w) * 30 + 1
+    yaw = torch.linspace(0, 2 * math.pi, c + 1)[:-1]
+    rot = torch.zeros(c, 3, 3)
+    rot[:, 0, 0], rot[:, 0, 2] = torch.cos(yaw), torch.sin(yaw)
+    rot[:, 1, 0], rot[:, 1, 2] = -torch.sin(yaw), torch.cos(yaw)
+    rot[:, 2, 1] = -1
+    cam_to_lidar = torch.eye(4).repeat(b, c, 1, 1)
+    cam_to_lidar[:, :, :3, :3] = rot
+    k = torch.tensor([[20.0, 0, 20], [0, 20, 11], [0, 0, 1]]).repeat(b, c, 1, 1)
+    full = pseudo_depth_range_image(depth, k, cam_to_lidar)
+    none = pseudo_depth_range_image(depth, k, cam_to_lidar, valid=torch.zeros(b, c, h, w, dtype=torch.bool))
+    assert full.shape == (2, 1, 352, 1056) and (full[0] > 0).sum() > 2000
+    assert (none == -1).all()
+    # Each batch element is projected on its own.
+    one = pseudo_depth_range_image(depth[1:], k[1:], cam_to_lidar[1:])
+    assert torch.equal(one[0], full[1])
+
+
+def test_reprojection_identity_and_pose_gradient():
+    rng = np.random.default_rng(0)
+    pts = torch.tensor(rng.uniform(-30, 30, (1, 2000, 3)))
+    pts[..., 2] *= 0.1
+    same = reproject_range_image(pts, torch.eye(4, dtype=torch.float64)[None])
+    assert torch.equal(same, range_image(pts, LIDAR_RANGE_SPEC))
+    shift = torch.zeros(3, dtype=torch.float64, requires_grad=True)
+    pose = torch.eye(4, dtype=torch.float64)[None].clone()
+    pose = pose + torch.nn.functional.pad(shift.view(1, 3, 1), (3, 0, 0, 1))
+    out = reproject_range_image(pts, pose, RangeImageSpec())
+    out.clamp(min=0).sum().backward()
+    assert shift.grad.abs().sum() > 0
