@@ -9,8 +9,13 @@ import torch
 from einet.geometry import invert_transform, make_transform, range_image
 from einet.geometry.projection import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC, RangeImageSpec
 from einet.preprocess import (
-    lidar_range_image, pseudo_depth_range_image, remove_close, render_appearance, rendered_range_image,
-    reproject_range_image, sparse_depth,
+    lidar_range_image,
+    pseudo_depth_range_image,
+    remove_close,
+    render_appearance,
+    rendered_range_image,
+    reproject_range_image,
+    sparse_depth,
 )
 
 # A camera looking along the LiDAR's y axis (forward): camera x = lidar x, camera y = -lidar z, z = lidar y.
@@ -99,3 +104,24 @@ def test_reprojection_identity_and_pose_gradient():
     out = reproject_range_image(pts, pose, RangeImageSpec())
     out.clamp(min=0).sum().backward()
     assert shift.grad.abs().sum() > 0
+
+
+def test_round_trip_world_depth_to_range_image_agrees_with_lidar(tiny_world):
+    """A depth map rendered from the world's geometry, turned into a range image, matches the LiDAR's."""
+    from einet.nuscenes import NuScenesReader, read_lidar
+    from einet.synth.checks import camera_depth_maps
+
+    reader = NuScenesReader(tiny_world)
+    diffs = []
+    for frame in reader.frames()[10::160]:
+        depth = torch.tensor(camera_depth_maps(tiny_world, frame))[None]
+        k = torch.tensor(np.stack([c.intrinsics for c in frame.cameras]))[None]
+        t = torch.tensor(np.stack([frame.camera_to_lidar(i) for i in range(6)]))[None]
+        pseudo = pseudo_depth_range_image(depth, k, t, LIDAR_RANGE_SPEC, valid=depth > 0)[0, 0].numpy()
+        lidar = lidar_range_image(read_lidar(reader.path(frame.lidar)))[0]
+        both = (pseudo > 0) & (lidar > 0)
+        assert both.sum() > 5000
+        diffs.append(np.abs(pseudo[both] - lidar[both]))
+    median = float(np.median(np.concatenate(diffs)))
+    print(f"round trip: median |pseudo - lidar| range = {median:.3f} m")
+    assert median < 0.15

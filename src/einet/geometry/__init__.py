@@ -8,6 +8,7 @@ same type; torch inputs keep their device and autograd graph.
 from .projection import (
     RangeImageSpec,
     nearest_per_pixel,
+    nearest_per_pixel_sparse,
     pinhole_project,
     range_image,
     spherical_project,
@@ -22,7 +23,7 @@ from .transforms import (
 )
 
 __all__ = [
-    "compose", "invert_transform", "make_transform", "matrix_to_quat", "quat_to_matrix",
-    "transform_points", "RangeImageSpec", "nearest_per_pixel", "pinhole_project", "range_image",
+    "compose", "invert_transform", "make_transform", "matrix_to_quat", "quat_to_matrix", "transform_points",
+    "RangeImageSpec", "nearest_per_pixel", "nearest_per_pixel_sparse", "pinhole_project", "range_image",
     "spherical_project",
 ]

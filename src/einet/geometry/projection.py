@@ -94,13 +94,20 @@ def nearest_per_pixel(pixel, depth, n_pixels: int):
         winner = torch.full((n_pixels,), n, dtype=torch.int64, device=pixel.device)
         winner = winner.scatter_reduce(0, pixel, candidate, reduce="amin", include_self=True)
         return torch.where(winner == n, torch.full_like(winner, -1), winner)
+    pixels, points = nearest_per_pixel_sparse(pixel, depth)
+    winner = np.full(n_pixels, -1, dtype=np.int64)
+    winner[pixels] = points
+    return winner
+
+
+def nearest_per_pixel_sparse(pixel: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """NumPy: the occupied bins (ascending) and the index of the nearest point in each (ties: lower index)."""
+    n = len(pixel)
     order = np.lexsort((np.arange(n), depth, pixel))
     sorted_pix = pixel[order]
     first = np.ones(n, dtype=bool)
     first[1:] = sorted_pix[1:] != sorted_pix[:-1]
-    winner = np.full(n_pixels, -1, dtype=np.int64)
-    winner[sorted_pix[first]] = order[first]
-    return winner
+    return sorted_pix[first], order[first]
 
 
 def range_image(points, spec: RangeImageSpec, features=None, valid=None):

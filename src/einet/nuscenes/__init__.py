@@ -1,9 +1,9 @@
 """nuScenes-format data: the schema written once, a fast table reader and the sensor-file readers."""
 
 from .frame import Frame, SensorFrame
-from .reader import NuScenesReader, SceneInfo
+from .reader import NuScenesReader, SceneInfo, sensor_path
 from .schema import CAMERAS, LIDAR, LOCATIONS
 from .sensors import read_image, read_lidar
 
 __all__ = ["Frame", "SensorFrame", "NuScenesReader", "SceneInfo", "CAMERAS", "LIDAR", "LOCATIONS",
-           "read_image", "read_lidar"]
+           "read_image", "read_lidar", "sensor_path"]

@@ -76,10 +76,8 @@ class NuScenesReader:
         return [f for f in self._all_frames if f.location in wanted]
 
     def path(self, sensor: SensorFrame | str) -> Path:
-        """Absolute path of a sensor file; filenames were checked at load never to leave the dataroot."""
-        filename = sensor if isinstance(sensor, str) else sensor.filename
-        _check_relative(filename, "<path>")
-        return self.dataroot / filename
+        """Path of a sensor file; filenames were checked at load never to leave the dataroot."""
+        return sensor_path(self.dataroot, sensor)
 
     # -- construction -----------------------------------------------------------------------------
 
@@ -219,6 +217,13 @@ class NuScenesReader:
             frames.append(Frame(tok, scene.token, scene.name, scene.location, scene.log_token, scene.date,
                                 int(self.timestamps[f]), sensors[0], tuple(sensors[1:])))
         return frames
+
+
+def sensor_path(dataroot: str | Path, sensor: SensorFrame | str) -> Path:
+    """`dataroot / filename`, refusing names that would leave the dataroot."""
+    filename = sensor if isinstance(sensor, str) else sensor.filename
+    _check_relative(filename, "<path>" if isinstance(sensor, str) else sensor.token)
+    return Path(dataroot) / filename
 
 
 def _index(rows: list, path: Path) -> dict:

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import pinhole_project, range_image, transform_points
+from ..geometry import range_image
 from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
+from .cameras import CameraProjection, project_to_cameras
 from .lidar import remove_close
 
 
@@ -28,27 +29,35 @@ def bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
-                      min_depth: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 3) RGB in 0..1 and (N,) visibility for LiDAR-frame points, from (C, H, W, 3) uint8 images."""
-    xyz = points[:, :3].astype(np.float64)
-    n = len(xyz)
+                      min_depth: float = 1.0, projection: CameraProjection | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) RGB in 0..1 and (N,) visibility for LiDAR-frame points, from (C, H, W, 3) uint8 images.
+
+    `projection` may pass the points' projection into these cameras (at the images' resolution) when the
+    caller has it already.
+    """
+    projection = projection or project_to_cameras(points, intrinsics, lidar_to_cams)
+    n = len(points)
     best = np.full(n, np.inf)  # squared distance to the image centre of the camera chosen so far
     rgb = np.zeros((n, 3))
-    for img, k, t in zip(images, intrinsics, lidar_to_cams):
+    for img, uv, depth in zip(images, projection.uv, projection.depth):
         h, w = img.shape[:2]
-        uv, depth = pinhole_project(transform_points(t, xyz), k)
         inside = (depth > min_depth) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
         centre = ((uv[:, 0] - w / 2) / w) ** 2 + ((uv[:, 1] - h / 2) / h) ** 2
         take = inside & (centre < best)
         best[take] = centre[take]
-        rgb[take] = bilinear(img.astype(np.float64) / 255.0, uv[take, 0], uv[take, 1])
+        rgb[take] = bilinear(img, uv[take, 0], uv[take, 1]) / 255.0
     return rgb, np.isfinite(best)
 
 
 def rendered_range_image(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
-                         spec: RangeImageSpec = LIDAR_RANGE_SPEC) -> np.ndarray:
-    """(5, H, W) float32: range, R, G, B, visible (1 seen by a camera, 0 not), all -1 where no point."""
+                         spec: RangeImageSpec = LIDAR_RANGE_SPEC, projection: CameraProjection | None = None
+                         ) -> np.ndarray:
+    """(5, H, W) float32: range, R, G, B, visible (1 seen by a camera, 0 not), all -1 where no point.
+
+    Points within 2 m are removed first; a given `projection` must be of the points that remain.
+    """
     kept = remove_close(points)
-    rgb, visible = render_appearance(kept, images, intrinsics, lidar_to_cams)
+    rgb, visible = render_appearance(kept, images, intrinsics, lidar_to_cams, projection=projection)
     features = np.concatenate([rgb, visible[:, None].astype(np.float64)], 1)
     return range_image(kept[:, :3].astype(np.float64), spec, features=features).astype(np.float32)

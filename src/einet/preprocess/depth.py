@@ -4,7 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import nearest_per_pixel, pinhole_project, transform_points
+from ..geometry import nearest_per_pixel_sparse
+from .cameras import CameraProjection, project_to_cameras
+
+
+def sparse_depth_targets(projection: CameraProjection, height: int, width: int,
+                         min_depth: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """(flat index camera * H * W + row * W + col, depth) of the nearest point at every hit pixel, ascending."""
+    uv, depth = projection.uv, projection.depth
+    col, row = np.floor(uv[..., 0]).astype(np.int64), np.floor(uv[..., 1]).astype(np.int64)
+    ok = (depth > min_depth) & (col >= 0) & (col < width) & (row >= 0) & (row < height)
+    cam = np.broadcast_to(np.arange(len(depth))[:, None], depth.shape)
+    pixel = (cam * height + row) * width + col
+    pixels, winners = nearest_per_pixel_sparse(pixel[ok], depth[ok])
+    return pixels, depth[ok][winners]
 
 
 def sparse_depth(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray, height: int, width: int,
@@ -14,14 +27,8 @@ def sparse_depth(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.n
     points: (N, >=3) in the LiDAR frame; intrinsics (C, 3, 3) at the working resolution; lidar_to_cams
     (C, 4, 4) the full chain LiDAR -> ego(t_lidar) -> global -> ego(t_cam) -> camera.
     """
-    xyz = points[:, :3].astype(np.float64)
-    out = np.zeros((len(intrinsics), height, width), np.float32)
-    for c, (k, t) in enumerate(zip(intrinsics, lidar_to_cams)):
-        uv, depth = pinhole_project(transform_points(t, xyz), k)
-        col, row = np.floor(uv[:, 0]).astype(np.int64), np.floor(uv[:, 1]).astype(np.int64)
-        ok = (depth > min_depth) & (col >= 0) & (col < width) & (row >= 0) & (row < height)
-        pixel = row[ok] * width + col[ok]
-        winner = nearest_per_pixel(pixel, depth[ok], height * width)
-        hit = winner >= 0
-        out[c].reshape(-1)[hit] = depth[ok][winner[hit]]
-    return out
+    pixels, values = sparse_depth_targets(project_to_cameras(points, intrinsics, lidar_to_cams), height, width,
+                                          min_depth)
+    out = np.zeros(len(intrinsics) * height * width, np.float32)
+    out[pixels] = values
+    return out.reshape(len(intrinsics), height, width)

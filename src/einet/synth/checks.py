@@ -63,6 +63,24 @@ def colour_errors(dataroot, version: str = "v1.0-trainval", frames: int = 6, see
             "points": int(sum(len(e) for e in errors))}
 
 
+def camera_depth_maps(dataroot, frame, version: str = "v1.0-trainval") -> np.ndarray:
+    """(6, H, W) noise-free depth (metres along each camera's z) of the world's own geometry, 0 for sky."""
+    from .simulate import camera_rays
+
+    manifest = existing_manifest(dataroot)
+    world = plan_world(preset_of(manifest), manifest["seed"])
+    city, log = next((c, lg) for c, logs in world for lg in logs if lg.token == frame.log_token)
+    scene = log_scene(city, manifest["seed"], log)
+    maps = []
+    for cam in frame.cameras:
+        rays = camera_rays(cam.intrinsics, cam.width, cam.height)  # z = 1 in the camera frame
+        pose = cam.sensor_to_global
+        hits = scene.cast(pose[:3, 3], rays @ pose[:3, :3].T)
+        z = np.where(hits.hit, hits.distance / np.linalg.norm(rays, axis=1), 0.0)
+        maps.append(z.reshape(cam.height, cam.width))
+    return np.stack(maps)
+
+
 def revisit_overlap(dataroot, version: str = "v1.0-trainval", radius: float = 3.0, tolerance: float = 0.5,
                     pairs: int = 10, seed: int = 0) -> dict:
     """Fraction of one scan's points within `tolerance` of another log's scan taken within `radius` metres."""

@@ -1,0 +1,42 @@
+"""`einet preprocess`: the per-frame cache that training and evaluation read."""
+
+from __future__ import annotations
+
+import os
+
+from .common import add_dataroot_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser("preprocess", help="cache range images, appearance rendering and depth targets per frame",
+                       description="For every frame a NUSC-PR split uses, compute the LiDAR range image with "
+                                   "rendered RGB and visibility (5 x 32 x 1056), the sparse LiDAR depth targets "
+                                   "of the six cameras at the working resolution, and the calibration. "
+                                   "Parallel, resumable (finished frames are skipped), written atomically.")
+    add_dataroot_args(p)
+    p.add_argument("--split", required=True, help="NUSC-PR split folder (einet benchmark build)")
+    p.add_argument("--out", required=True, help="cache folder")
+    p.add_argument("--image-size", default="640x352", metavar="WxH",
+                   help="working resolution of the camera branch (default: 640x352, the paper's)")
+    p.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)))
+    p.add_argument("--skip-bad", action="store_true",
+                   help="skip frames whose files are missing or corrupt and list them in report.json "
+                        "(default: stop at the first)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..errors import EINetError
+    from ..preprocess.cache import CacheConfig
+    from ..preprocess.run import preprocess
+
+    try:
+        w, h = (int(v) for v in args.image_size.lower().split("x"))
+    except ValueError:
+        raise EINetError(f"--image-size must look like 640x352, got {args.image_size!r}") from None
+    result = preprocess(args.dataroot, args.version, args.split, args.out, CacheConfig(image_height=h, image_width=w),
+                        workers=args.workers, skip_bad=args.skip_bad, progress=not args.quiet)
+    print(f"cached {result['frames']} frames in {args.out} ({result['processed']} new, "
+          f"{result['seconds']:.1f} s, {result['bad_frames']} bad; see report.json)")
+    return 0 if not result["bad_frames"] else 1

@@ -1,0 +1,112 @@
+"""The preprocessing cache: per frame, what training and evaluation read, computed once.
+
+    CACHE/manifest.json              format, dataroot, version, dataset fingerprint, settings, counts
+    CACHE/frames/<tt>/<token>.npz    one file per keyframe (tt = the token's first two characters):
+        range         (32, 1056) float32     LiDAR range image (m), -1 where empty
+        rgbv          (4, 32, 1056) uint8    rendered R, G, B and visibility as 1 + 254 * value, 0 where empty
+        depth_index   (M,) int32             flat index camera * H * W + row * W + col of each depth target
+        depth_value   (M,) float16           LiDAR depth (m) at those pixels, working resolution H x W
+        intrinsics    (6, 3, 3) float32      at the working resolution
+        cam_to_lidar  (6, 4, 4) float32      full chain camera -> ego(t_cam) -> global -> ego(t_lidar) -> LiDAR
+    CACHE/report.json                frames that failed (with --skip-bad) and why
+
+Files are written atomically, so an interrupted run leaves only complete frames and resumes where it
+stopped. Images are not cached: decoding the JPEGs at load time is cheaper than storing them.
+"""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import EINetError
+from ..geometry import invert_transform
+from ..io import write_bytes
+from ..nuscenes import Frame, read_image, read_lidar, sensor_path
+from .appearance import rendered_range_image
+from .cameras import project_to_cameras
+from .depth import sparse_depth_targets
+from .lidar import remove_close
+
+FORMAT = "einet-cache/1"
+KEYS = ("range", "rgbv", "depth_index", "depth_value", "intrinsics", "cam_to_lidar")
+
+
+@dataclass(frozen=True)
+class CacheConfig:
+    image_height: int = 352  # working resolution of the camera branch (the paper's 352 x 640)
+    image_width: int = 640
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def scaled_intrinsics(k: np.ndarray, from_size: tuple[int, int], to_size: tuple[int, int]) -> np.ndarray:
+    """Intrinsics for an image resized from (W, H) to (W', H') (pixel corners stay on corners)."""
+    sx, sy = to_size[0] / from_size[0], to_size[1] / from_size[1]
+    return np.diag([sx, sy, 1.0]) @ k
+
+
+def frame_record(dataroot: str | Path, frame: Frame, cfg: CacheConfig) -> dict[str, np.ndarray]:
+    """Everything the cache holds for one frame."""
+    points = read_lidar(sensor_path(dataroot, frame.lidar))
+    images = np.stack([read_image(sensor_path(dataroot, c)) for c in frame.cameras])
+    cam_to_lidar = np.stack([frame.camera_to_lidar(i) for i in range(len(frame.cameras))])
+    lidar_to_cams = np.stack([invert_transform(t) for t in cam_to_lidar])
+    native = np.stack([c.intrinsics for c in frame.cameras])
+    points = remove_close(points)  # ego-vehicle returns: neither rendered nor used as depth targets
+    projection = project_to_cameras(points, native, lidar_to_cams)  # once, for rendering and depth
+    rendered = rendered_range_image(points, images, native, lidar_to_cams, projection=projection)
+    h, w = images.shape[1:3]
+    sx, sy = cfg.image_width / w, cfg.image_height / h
+    work = np.stack([scaled_intrinsics(k, (w, h), (cfg.image_width, cfg.image_height)) for k in native])
+    index, value = sparse_depth_targets(projection.scaled(sx, sy), cfg.image_height, cfg.image_width)
+    return {"range": rendered[0], "rgbv": _to_uint8(rendered[1:]), "depth_index": index.astype(np.int32),
+            "depth_value": value.astype(np.float16), "intrinsics": work.astype(np.float32),
+            "cam_to_lidar": cam_to_lidar.astype(np.float32)}
+
+
+def _to_uint8(channels: np.ndarray) -> np.ndarray:
+    """RGB and visibility in 0..1 as 1..255; 0 marks an empty pixel (-1 in the float form)."""
+    return np.where(channels < 0, 0, np.round(1 + channels * 254)).astype(np.uint8)
+
+
+def rendered_from_record(record: dict[str, np.ndarray]) -> np.ndarray:
+    """(5, 32, 1056) float32 range, R, G, B, visible with -1 where empty, from the stored form."""
+    rgbv = record["rgbv"].astype(np.float32)
+    rgbv = np.where(rgbv == 0, -1.0, (rgbv - 1) / 254)
+    return np.concatenate([record["range"][None], rgbv]).astype(np.float32)
+
+
+def frame_path(cache: str | Path, token: str) -> Path:
+    return Path(cache) / "frames" / token[:2] / f"{token}.npz"
+
+
+def write_record(cache: str | Path, token: str, record: dict[str, np.ndarray]) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, **record)  # uncompressed: zlib would cost as much time as computing the record
+    write_bytes(frame_path(cache, token), buf.getvalue())
+
+
+def load_record(cache: str | Path, token: str) -> dict[str, np.ndarray]:
+    """A frame's cached arrays; EINetError naming the file when it is missing or damaged."""
+    path = frame_path(cache, token)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            record = {k: data[k] for k in KEYS}
+    except FileNotFoundError:
+        raise EINetError(f"{path}: frame {token!r} is not in the cache; run `einet preprocess`") from None
+    except (KeyError, ValueError, OSError, zipfile.BadZipFile) as err:
+        raise EINetError(f"{path}: damaged cache file ({err}); delete it and run `einet preprocess` again") from None
+    return record
+
+
+def sparse_to_dense(record: dict[str, np.ndarray], cameras: int, height: int, width: int) -> np.ndarray:
+    """(cameras, H, W) depth targets (0 = none) from the cached sparse form."""
+    dense = np.zeros(cameras * height * width, np.float32)
+    dense[record["depth_index"]] = record["depth_value"].astype(np.float32)
+    return dense.reshape(cameras, height, width)
