@@ -80,20 +80,20 @@ def nearest_per_pixel(pixel, depth, n_pixels: int):
     """Index of the nearest point in each of `n_pixels` bins (ties: the lower index), −1 where empty.
 
     pixel: (N,) int64 bin of each point; depth: (N,) its distance. No Python loop over points:
-    NumPy sorts once; torch uses two scatter-min passes so it runs on any device.
+    NumPy sorts once; torch uses one scatter-min over packed (depth, index) keys, on any device.
     """
     n = pixel.shape[0]
     if is_torch_array(pixel):
         import torch
 
-        d = depth.detach()
-        best = torch.full((n_pixels,), math.inf, dtype=d.dtype, device=d.device)
-        best = best.scatter_reduce(0, pixel, d, reduce="amin", include_self=True)
-        index = torch.arange(n, device=pixel.device)
-        candidate = torch.where(d == best[pixel], index, torch.full_like(index, n))
-        winner = torch.full((n_pixels,), n, dtype=torch.int64, device=pixel.device)
-        winner = winner.scatter_reduce(0, pixel, candidate, reduce="amin", include_self=True)
-        return torch.where(winner == n, torch.full_like(winner, -1), winner)
+        # One scatter-min over a packed key: the float32 bit pattern of a non-negative depth orders like
+        # the depth itself, so (bits << 32) | index picks the nearest point, ties to the lower index.
+        d = depth.detach().to(torch.float32).clamp(min=0).contiguous()
+        key = (d.view(torch.int32).to(torch.int64) << 32) | torch.arange(n, device=pixel.device)
+        best = torch.full((n_pixels,), torch.iinfo(torch.int64).max, dtype=torch.int64, device=pixel.device)
+        best = best.scatter_reduce(0, pixel, key, reduce="amin", include_self=True)
+        empty = best == torch.iinfo(torch.int64).max
+        return torch.where(empty, torch.full_like(best, -1), best & 0xFFFFFFFF)
     pixels, points = nearest_per_pixel_sparse(pixel, depth)
     winner = np.full(n_pixels, -1, dtype=np.int64)
     winner[pixels] = points
@@ -103,7 +103,13 @@ def nearest_per_pixel(pixel, depth, n_pixels: int):
 def nearest_per_pixel_sparse(pixel: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """NumPy: the occupied bins (ascending) and the index of the nearest point in each (ties: lower index)."""
     n = len(pixel)
-    order = np.lexsort((np.arange(n), depth, pixel))
+    if n and depth.min() >= 0 and pixel.max() < 2**31:
+        # One stable sort of a packed key: pixel in the high word, the float32 bits of the depth (which order
+        # like the depth for non-negative values) in the low word; equal keys keep the lower index first.
+        key = (pixel.astype(np.uint64) << np.uint64(32)) | depth.astype(np.float32).view(np.uint32).astype(np.uint64)
+        order = np.argsort(key, kind="stable")
+    else:
+        order = np.lexsort((np.arange(n), depth, pixel))
     sorted_pix = pixel[order]
     first = np.ones(n, dtype=bool)
     first[1:] = sorted_pix[1:] != sorted_pix[:-1]

@@ -37,17 +37,18 @@ def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.nda
     caller has it already.
     """
     projection = projection or project_to_cameras(points, intrinsics, lidar_to_cams)
-    n = len(points)
-    best = np.full(n, np.inf)  # squared distance to the image centre of the camera chosen so far
-    rgb = np.zeros((n, 3))
-    for img, uv, depth in zip(images, projection.uv, projection.depth):
-        h, w = img.shape[:2]
-        inside = (depth > min_depth) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
-        centre = ((uv[:, 0] - w / 2) / w) ** 2 + ((uv[:, 1] - h / 2) / h) ** 2
-        take = inside & (centre < best)
-        best[take] = centre[take]
-        rgb[take] = bilinear(img, uv[take, 0], uv[take, 1]) / 255.0
-    return rgb, np.isfinite(best)
+    uv, depth = projection.uv, projection.depth
+    sizes = np.array([img.shape[1::-1] for img in images], dtype=np.float64)[:, None, :]  # (C, 1, [W, H])
+    inside = (depth > min_depth) & (uv >= 0).all(-1) & (uv < sizes).all(-1)
+    centre = (((uv - sizes / 2) / sizes) ** 2).sum(-1)  # squared distance to the image centre, in image units
+    camera = np.argmin(np.where(inside, centre, np.inf), axis=0)
+    visible = inside.any(0)
+    rgb = np.zeros((len(points), 3))
+    for c, img in enumerate(images):  # sample each image once, for the points that chose it
+        chosen = np.flatnonzero(visible & (camera == c))
+        if len(chosen):
+            rgb[chosen] = bilinear(img, uv[c, chosen, 0], uv[c, chosen, 1]) / 255.0
+    return rgb, visible
 
 
 def rendered_range_image(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,

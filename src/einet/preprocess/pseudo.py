@@ -8,6 +8,9 @@ point wins each pixel by scatter (no Python loop over pixels or points).
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import torch
 
 from ..geometry import range_image, transform_points
@@ -16,11 +19,13 @@ from ..geometry.projection import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC, RangeImag
 
 def pixel_rays(intrinsics: torch.Tensor, height: int, width: int) -> torch.Tensor:
     """(B, C, H*W, 3) rays K^-1 [u + 0.5, v + 0.5, 1] through the pixel centres, with z = 1."""
-    v, u = torch.meshgrid(torch.arange(height, device=intrinsics.device, dtype=intrinsics.dtype) + 0.5,
-                          torch.arange(width, device=intrinsics.device, dtype=intrinsics.dtype) + 0.5,
-                          indexing="ij")
-    pix = torch.stack([u, v, torch.ones_like(u)], -1).reshape(-1, 3)
-    return pix @ torch.linalg.inv(intrinsics).transpose(-1, -2)
+    return _pixel_grid(height, width, intrinsics) @ torch.linalg.inv(intrinsics).transpose(-1, -2)
+
+
+def _pixel_grid(height: int, width: int, like: torch.Tensor) -> torch.Tensor:
+    v, u = torch.meshgrid(torch.arange(height, device=like.device, dtype=like.dtype) + 0.5,
+                          torch.arange(width, device=like.device, dtype=like.dtype) + 0.5, indexing="ij")
+    return torch.stack([u, v, torch.ones_like(u)], -1).reshape(-1, 3)
 
 
 def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_to_lidar: torch.Tensor,
@@ -32,11 +37,17 @@ def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_
     (B, C, H, W) mask of pixels to use.
     """
     b, c, h, w = depth.shape
-    rays = pixel_rays(intrinsics, h, w)  # (B, C, HW, 3)
-    points_cam = rays * depth.reshape(b, c, h * w, 1)
-    points = transform_points(cam_to_lidar, points_cam).reshape(b, c * h * w, 3)
+    # Fold K^-1, the camera rotation and the range image's yaw offset into one 3 x 3 per camera, so each
+    # pixel costs one small matrix product and one multiply-add: point = depth * (M pixel) + t.
+    yaw = math.radians(spec.yaw_offset_deg)
+    turn = torch.tensor([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]],
+                        dtype=depth.dtype, device=depth.device)
+    m = turn @ cam_to_lidar[..., :3, :3].to(depth.dtype) @ torch.linalg.inv(intrinsics.to(depth.dtype))
+    t = cam_to_lidar[..., :3, 3].to(depth.dtype) @ turn.T  # (B, C, 3)
+    directions = _pixel_grid(h, w, depth) @ m.transpose(-1, -2)  # (B, C, HW, 3)
+    points = torch.addcmul(t[:, :, None, :], directions, depth.reshape(b, c, h * w, 1)).reshape(b, c * h * w, 3)
     mask = None if valid is None else valid.reshape(b, c * h * w)
-    return range_image(points, spec, valid=mask)
+    return range_image(points, replace(spec, yaw_offset_deg=0.0), valid=mask)
 
 
 def reproject_range_image(points: torch.Tensor, relative_pose: torch.Tensor,

@@ -1,0 +1,184 @@
+"""Preprocessing speed: per-frame geometry, the pseudo-depth transform, and the cache end to end.
+
+1. Geometry of one frame at nuScenes size (about 34k points, six 1600 x 900 images; JPEG decoding
+   excluded): LiDAR range image + appearance rendering + sparse depth targets at 352 x 640. Reference: the
+   straightforward way (LCPR's sort-and-assign range image, a devkit-style projection per camera, nearest
+   pixel colours, dense depth maps filled by sorted assignment). Target (issue 5): <= 5 ms here.
+2. Pseudo depth -> 352 x 1056 range image from 6 x 352 x 640 depth maps, torch on the CPU. Reference: the
+   same in NumPy with sort-and-assign. Target: <= 15 ms on the CPU (the paper: 114.7 ms); <= 1 ms on a GPU.
+3. `einet preprocess` end to end (JPEG decoding included) on the `tiny` world, one worker. Target:
+   >= 10 frames/s per core.
+
+    python benchmarks/preprocess_speed.py [--device cuda]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import print_table, save  # noqa: E402
+
+
+def timed(fn, repeat: int = 7) -> tuple[float, object]:
+    fn()
+    times, out = [], None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), out
+
+
+def nuscenes_sized_frame(rng):
+    from einet.geometry import compose, invert_transform
+    from einet.nuscenes.schema import CAMERAS
+    from einet.synth.rig import Rig
+
+    rig = Rig(1600, 900)
+    az = rng.uniform(-np.pi, np.pi, 34000)
+    el = np.radians(rng.uniform(-30, 10, 34000))
+    r = rng.uniform(2, 70, 34000)
+    points = np.stack([r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el)], 1)
+    lidar_to_ego = rig.lidar_to_ego()
+    cams = [compose(invert_transform(rig.camera_to_ego(c)), lidar_to_ego) for c in CAMERAS]
+    images = rng.integers(0, 255, (6, 900, 1600, 3), dtype=np.uint8)
+    return points, images, np.stack([rig.camera_intrinsics(c) for c in CAMERAS]), np.stack(cams)
+
+
+def ours_geometry(points, images, k, lidar_to_cams):
+    from einet.preprocess import remove_close, rendered_range_image
+    from einet.preprocess.cameras import project_to_cameras
+    from einet.preprocess.depth import sparse_depth_targets
+
+    kept = remove_close(points)
+    projection = project_to_cameras(kept, k, lidar_to_cams)
+    rendered = rendered_range_image(kept, images, k, lidar_to_cams, projection=projection)
+    depth = sparse_depth_targets(projection.scaled(640 / 1600, 352 / 900), 352, 640)
+    return rendered, depth
+
+
+def reference_range_image(points, h=32, w=1056, up=10.0, down=-30.0, max_range=80.0):
+    """LCPR's approach: rotate, project, sort by decreasing depth, assign (the last write wins)."""
+    x, y, z = points[:, 1], -points[:, 0], points[:, 2]  # the -90 degree yaw
+    depth = np.linalg.norm(points[:, :3], axis=1)
+    keep = (depth > 0) & (depth < max_range)
+    x, y, z, depth = x[keep], y[keep], z[keep], depth[keep]
+    fov = math.radians(up - down)
+    u = np.clip(np.floor(0.5 * (-np.arctan2(y, x) / np.pi + 1) * w), 0, w - 1).astype(int)
+    v = np.clip(np.floor((1 - (np.arcsin(z / depth) + math.radians(-down)) / fov) * h), 0, h - 1).astype(int)
+    order = np.argsort(depth)[::-1]
+    image = np.full((h, w), -1.0)
+    image[v[order], u[order]] = depth[order]
+    return image
+
+
+def reference_geometry(points, images, k, lidar_to_cams):
+    close = (np.abs(points[:, 0]) < 2) & (np.abs(points[:, 1]) < 2)
+    kept = points[~close]
+    image = reference_range_image(kept)
+    colours, depths = [], []
+    for img, kk, t in zip(images, k, lidar_to_cams):
+        cam = kept @ t[:3, :3].T + t[:3, 3]
+        uvw = cam @ kk.T
+        uv = uvw[:, :2] / uvw[:, 2:3]
+        ok = (cam[:, 2] > 1) & (uv[:, 0] >= 0) & (uv[:, 0] < 1600) & (uv[:, 1] >= 0) & (uv[:, 1] < 900)
+        colours.append(img[uv[ok, 1].astype(int), uv[ok, 0].astype(int)])
+        small = uv * [640 / 1600, 352 / 900]
+        dense = np.zeros((352, 640))
+        good = (cam[:, 2] > 0.1) & (small[:, 0] >= 0) & (small[:, 0] < 640) & (small[:, 1] >= 0) & (small[:, 1] < 352)
+        order = np.argsort(cam[good, 2])[::-1]
+        dense[small[good][order, 1].astype(int), small[good][order, 0].astype(int)] = cam[good, 2][order]
+        depths.append(dense)
+    return image, colours, np.stack(depths)
+
+
+def pseudo_inputs(device):
+    b, c, h, w = 1, 6, 352, 640
+    gen = torch.Generator().manual_seed(0)
+    depth = (torch.rand(b, c, h, w, generator=gen) * 40 + 1).to(device)
+    yaw = torch.linspace(0, 2 * math.pi, c + 1)[:-1]
+    rot = torch.zeros(c, 3, 3)
+    rot[:, 0, 0], rot[:, 0, 2], rot[:, 1, 0], rot[:, 1, 2] = torch.cos(yaw), torch.sin(yaw), -torch.sin(yaw), torch.cos(yaw)
+    rot[:, 2, 1] = -1
+    cam_to_lidar = torch.eye(4).repeat(b, c, 1, 1)
+    cam_to_lidar[:, :, :3, :3] = rot
+    cam_to_lidar[:, :, :3, 3] = torch.tensor([0.0, 0.9, -0.3])
+    k = torch.tensor([[300.0, 0, 320], [0, 300, 176], [0, 0, 1]]).repeat(b, c, 1, 1)
+    return depth, k.to(device), cam_to_lidar.to(device)
+
+
+def reference_pseudo(depth, k, cam_to_lidar):
+    d, kk, t = depth[0].cpu().numpy(), k[0].cpu().numpy(), cam_to_lidar[0].cpu().numpy()
+    v, u = np.mgrid[0:352, 0:640] + 0.5
+    pix = np.stack([u, v, np.ones_like(u)], -1).reshape(-1, 3)
+    pts = []
+    for c in range(6):
+        cam = (pix @ np.linalg.inv(kk[c]).T) * d[c].reshape(-1, 1)
+        pts.append(cam @ t[c, :3, :3].T + t[c, :3, 3])
+    return reference_range_image(np.concatenate(pts), h=352)
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default="cpu", help="torch device for the pseudo-depth transform")
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    rng = np.random.default_rng(0)
+    frame = nuscenes_sized_frame(rng)
+    t_ours, (rendered, _) = timed(lambda: ours_geometry(*frame))
+    t_ref, (ref_image, _, _) = timed(lambda: reference_geometry(*frame), repeat=3)
+    same_range = bool(np.allclose(rendered[0], ref_image, atol=1e-6))
+
+    from einet.preprocess import pseudo_depth_range_image
+
+    inputs = pseudo_inputs(args.device)
+    sync = torch.cuda.synchronize if args.device.startswith("cuda") else (lambda: None)
+
+    def run_pseudo():
+        out = pseudo_depth_range_image(*inputs)
+        sync()
+        return out
+
+    t_pseudo, pseudo = timed(run_pseudo, repeat=10)
+    t_pseudo_ref, pseudo_ref = timed(lambda: reference_pseudo(*inputs), repeat=3)
+    agree = float(np.mean(np.isclose(pseudo[0, 0].cpu().numpy(), pseudo_ref, atol=1e-3)))
+
+    from einet.benchmark import SplitConfig, build
+    from einet.preprocess.cache import CacheConfig
+    from einet.preprocess.run import preprocess
+    from einet.synth import generate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        world = Path(tmp) / "world"
+        generate(world, "tiny", workers=2, progress=False)
+        build(world, "v1.0-trainval", SplitConfig(locations=("boston-seaport",)), Path(tmp) / "split")
+        result = preprocess(world, "v1.0-trainval", Path(tmp) / "split", Path(tmp) / "cache", CacheConfig(),
+                            workers=1, progress=False)
+    fps = result["processed"] / result["seconds"]
+    rows = [["frame geometry (34k points, 6 x 1600x900)", f"{1000 * t_ours:.1f}", f"{1000 * t_ref:.1f}",
+             f"{t_ref / t_ours:.1f}x", f"range image identical: {same_range}"],
+            [f"pseudo depth -> range, 6 x 352 x 640, {args.device}", f"{1000 * t_pseudo:.1f}",
+             f"{1000 * t_pseudo_ref:.1f}", f"{t_pseudo_ref / t_pseudo:.1f}x", f"pixels agreeing: {100 * agree:.2f} %"],
+            ["einet preprocess, tiny world, 1 worker", f"{1000 / fps:.1f}", "", "", f"{fps:.1f} frames/s"]]
+    print_table(f"Preprocessing (ms per frame; torch threads {args.threads})",
+                ["step", "ours ms", "reference ms", "speed-up", "check"], rows)
+    payload = {"geometry_ms": 1000 * t_ours, "geometry_reference_ms": 1000 * t_ref, "range_identical": same_range,
+               "pseudo_ms": 1000 * t_pseudo, "pseudo_reference_ms": 1000 * t_pseudo_ref, "pseudo_agree": agree,
+               "device": args.device, "threads": args.threads, "preprocess_frames_per_s": fps}
+    path = save("preprocess_speed", payload)
+    print(f"\nwritten {path}")
+    return payload
+
+
+if __name__ == "__main__":
+    main()
