@@ -107,7 +107,8 @@ def pseudo_inputs(device):
     depth = (torch.rand(b, c, h, w, generator=gen) * 40 + 1).to(device)
     yaw = torch.linspace(0, 2 * math.pi, c + 1)[:-1]
     rot = torch.zeros(c, 3, 3)
-    rot[:, 0, 0], rot[:, 0, 2], rot[:, 1, 0], rot[:, 1, 2] = torch.cos(yaw), torch.sin(yaw), -torch.sin(yaw), torch.cos(yaw)
+    cos, sin = torch.cos(yaw), torch.sin(yaw)
+    rot[:, 0, 0], rot[:, 0, 2], rot[:, 1, 0], rot[:, 1, 2] = cos, sin, -sin, cos
     rot[:, 2, 1] = -1
     cam_to_lidar = torch.eye(4).repeat(b, c, 1, 1)
     cam_to_lidar[:, :, :3, :3] = rot

@@ -10,7 +10,12 @@ from einet.errors import EINetError
 from einet.nuscenes import NuScenesReader
 from einet.preprocess import sparse_depth
 from einet.preprocess.cache import (
-    CacheConfig, frame_path, frame_record, load_record, rendered_from_record, sparse_to_dense,
+    CacheConfig,
+    frame_path,
+    frame_record,
+    load_record,
+    rendered_from_record,
+    sparse_to_dense,
 )
 from einet.preprocess.run import preprocess, split_tokens
 
