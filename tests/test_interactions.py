@@ -125,3 +125,34 @@ def test_round_trip_world_depth_to_range_image_agrees_with_lidar(tiny_world):
     median = float(np.median(np.concatenate(diffs)))
     print(f"round trip: median |pseudo - lidar| range = {median:.3f} m")
     assert median < 0.15
+
+
+def test_cvtnet_inputs_by_hand_and_yaw_shift():
+    from einet.preprocess import cvtnet_inputs
+
+    pts = np.array([[0.01, 10, 0.5], [0.01, 10, 3.0], [0.01, 40, -1.5], [10.0, 0.01, 6.0]])
+    x = cvtnet_inputs(pts, sensor_height=2.0)
+    assert x.shape == (10, 32, 1056)
+    assert x[0].max() == pytest.approx(np.linalg.norm([0.01, 40, -1.5]))  # all points within 60 m
+    assert (x[1] > 0).sum() == 3 and (x[3] > 0).sum() == 1  # three points in [0, 15) m, one in [30, 45)
+    # BEV: the forward column holds the highest of the two 10 m points (3.0 + 2.0), radial row 10/60*32.
+    row, col = int(10 / 60 * 32), 528
+    assert x[5, row, col] == pytest.approx(5.0)
+    assert x[7, row, col] == pytest.approx(5.0) and x[6, row, col] == 0  # both in the [0, 4) m slice
+    # A yaw rotation by whole columns shifts every channel alike.
+    rng = np.random.default_rng(0)
+    cloud = rng.uniform(-50, 50, (3000, 3)) * [1, 1, 0.1]
+    step = 2 * math.pi / 1056 * 100
+    c, s = math.cos(step), math.sin(step)
+    turned = cloud @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T
+    a, b = cvtnet_inputs(cloud), cvtnet_inputs(turned)
+    same = np.isclose(np.roll(a, -100, axis=2), b, atol=1e-4).mean()
+    assert same > 0.99
+
+
+def test_occupancy_grid():
+    from einet.preprocess import occupancy_grid
+
+    grid = occupancy_grid(np.array([[0.0, 10, 0], [0.1, 10.1, 0.05], [0, 100, 0], [-35.9, 35.9, 7.9]]))
+    assert grid.shape == (72, 72, 48) and grid.dtype == np.uint8
+    assert grid.sum() == 2  # two points share a voxel, one is outside the grid

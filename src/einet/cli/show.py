@@ -1,4 +1,4 @@
-"""`einet show`: a picture of one frame (six images and the LiDAR range image)."""
+"""`einet show`: a picture of one frame (the paper's Fig. 4)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,10 @@ from .common import add_dataroot_args
 
 
 def register(sub) -> None:
-    p = sub.add_parser("show", help="draw one frame: six camera images and the LiDAR range image",
-                       description="Write a PNG of one keyframe: the six camera images in the clockwise order "
-                                   "used everywhere and the 32 x 1056 LiDAR range image.")
+    p = sub.add_parser("show", help="draw one frame: images with depth targets, raw and rendered range images",
+                       description="Write a PNG of one keyframe (the paper's Fig. 4): the six camera images in "
+                                   "the clockwise order used everywhere with their sparse LiDAR depth targets, "
+                                   "the 32 x 1056 LiDAR range image and the appearance-rendered range image.")
     add_dataroot_args(p)
     p.add_argument("--token", help="sample token (default: the first keyframe); an index like '#120' also works")
     p.add_argument("--out", required=True, help="PNG to write")
