@@ -13,5 +13,7 @@ from .depth import sparse_depth
 from .lidar import lidar_range_image, remove_close
 from .pseudo import pixel_rays, pseudo_depth_range_image, reproject_range_image
 
-__all__ = ["render_appearance", "rendered_range_image", "cvtnet_inputs", "occupancy_grid", "sparse_depth", "lidar_range_image", "remove_close",
-           "pixel_rays", "pseudo_depth_range_image", "reproject_range_image"]
+__all__ = [
+    "render_appearance", "rendered_range_image", "cvtnet_inputs", "occupancy_grid", "sparse_depth",
+    "lidar_range_image", "remove_close", "pixel_rays", "pseudo_depth_range_image", "reproject_range_image",
+]
