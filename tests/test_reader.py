@@ -135,3 +135,10 @@ def test_image_reader_names_missing_and_corrupt_files(tmp_path, micro_world):
     garbage.write_bytes(b"not an image at all")
     with pytest.raises(SensorFileError, match="garbage.jpg"):
         read_image(garbage)
+
+
+def test_a_dataroot_without_scenes_reads_as_empty(micro_tables):
+    for table in ("scene", "sample", "sample_data", "ego_pose"):
+        (micro_tables / VERSION / f"{table}.json").write_text("[]")
+    reader = NuScenesReader(micro_tables, VERSION)
+    assert len(reader) == 0 and reader.frames() == [] and reader.positions.shape == (0, 3)

@@ -37,6 +37,9 @@ def main(argv: list[str] | None = None) -> int:
     except EINetError as err:
         print(f"einet {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like: stop quietly
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

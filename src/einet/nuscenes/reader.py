@@ -163,10 +163,10 @@ class NuScenesReader:
                                f"sample_data for channel {SENSORS[c]}")
         self._sd_row = sd_row
         self._filename = chunks["filename"]
-        self._sd_token = np.concatenate(chunks["token"])
-        self._sd_calib = np.concatenate(chunks["calib"])
-        self._sd_time = np.concatenate(chunks["timestamp"])
-        self._sd_size = np.concatenate(chunks["size"])
+        self._sd_token = _concat(chunks["token"], np.zeros(0, "S32"))
+        self._sd_calib = _concat(chunks["calib"], np.zeros(0, np.int64))
+        self._sd_time = _concat(chunks["timestamp"], np.zeros(0, np.int64))
+        self._sd_size = _concat(chunks["size"], np.zeros((0, 2), np.int64))
         self._load_ego_poses(chunks.pop("pose"))
 
     def _load_ego_poses(self, pose_tokens: list[str]) -> None:
@@ -259,6 +259,10 @@ def _check_finite(path: Path, tokens: list[str], values: np.ndarray) -> None:
     if bad.any():
         i = int(np.argmax(bad))
         raise DatasetError(f"{path}: row token {tokens[i]!r}: translation/rotation is not finite: {values[i].tolist()}")
+
+
+def _concat(parts: list[np.ndarray], empty: np.ndarray) -> np.ndarray:
+    return np.concatenate(parts) if parts else empty
 
 
 def _transforms(poses: np.ndarray, batch: int = 16384) -> np.ndarray:
