@@ -11,6 +11,7 @@ from .projection import (
     nearest_per_pixel_sparse,
     pinhole_project,
     range_image,
+    range_image_to_points,
     spherical_project,
 )
 from .transforms import (
@@ -25,5 +26,5 @@ from .transforms import (
 __all__ = [
     "compose", "invert_transform", "make_transform", "matrix_to_quat", "quat_to_matrix", "transform_points",
     "RangeImageSpec", "nearest_per_pixel", "nearest_per_pixel_sparse", "pinhole_project", "range_image",
-    "spherical_project",
+    "range_image_to_points", "spherical_project",
 ]

@@ -154,6 +154,31 @@ def range_image(points, spec: RangeImageSpec, features=None, valid=None):
     return out if batched else out[0]
 
 
+def range_image_to_points(image, spec: RangeImageSpec):
+    """(..., H, W) range image -> (..., H*W, 3) points at the pixel centres' directions, and a validity mask.
+
+    The inverse of the spherical projection up to the pixel grid: how a scan is recovered from its range
+    image (used by the reprojection loss). Returns points in the LiDAR frame (the yaw offset undone).
+    """
+    xp = array_namespace(image)
+    h, w = spec.height, spec.width
+    dev = _device(image)
+    cols = (xp.astype(xp.arange(w, device=dev), image.dtype) + 0.5) / w
+    rows = (xp.astype(xp.arange(h, device=dev), image.dtype) + 0.5) / h
+    yaw = -(cols * 2.0 - 1.0) * math.pi  # yaw = -atan2(y, x) in the rotated frame
+    fov_down = math.radians(abs(spec.fov_down_deg))
+    pitch = (1.0 - rows) * math.radians(spec.fov_up_deg - spec.fov_down_deg) - fov_down
+    cos_p = xp.reshape(xp.cos(pitch), (h, 1))
+    xr = cos_p * xp.reshape(xp.cos(yaw), (1, w))
+    yr = cos_p * xp.reshape(xp.sin(yaw), (1, w))
+    zr = xp.reshape(xp.sin(pitch), (h, 1)) * xp.ones((1, w), dtype=image.dtype, device=dev)
+    c, s = math.cos(math.radians(spec.yaw_offset_deg)), math.sin(math.radians(spec.yaw_offset_deg))
+    x, y = c * xr + s * yr, -s * xr + c * yr  # undo the yaw offset applied before projecting
+    directions = xp.reshape(xp.stack([x, y, zr], axis=-1), (h * w, 3))
+    flat = xp.reshape(image, (*image.shape[:-2], h * w))
+    return flat[..., None] * directions, flat > 0
+
+
 def _device(x):
     from array_api_compat import device
 

@@ -33,4 +33,4 @@ def create_model(name: str, **overrides):
 
 
 def _import_all() -> None:
-    from . import handcrafted  # noqa: F401  (registers on import)
+    from . import einet, handcrafted  # noqa: F401  (register on import)

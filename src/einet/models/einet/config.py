@@ -1,0 +1,64 @@
+"""EINet sizes: the `paper` preset (shared/DESIGN.md §5) and a `tiny` one with the same structure."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from ...errors import EINetError
+
+
+@dataclass(frozen=True)
+class EINetConfig:
+    image_height: int = 352
+    image_width: int = 640
+    encoder: str = "resnet34"
+    pretrained: bool = False
+    cvt_grid: tuple[int, int] = (11, 20)  # every scale is pooled to this per view for the cross-view attention
+    cvt_blocks: int = 4  # per scale (SurroundDepth uses 8)
+    cvt_heads: int = 8
+    decoder_channels: tuple[int, ...] = (16, 32, 64, 128, 256)
+    min_depth: float = 0.1
+    max_depth: float = 80.0
+    pseudo_range_height: int = 352
+    range_width: int = 1056
+    lidar_height: int = 32
+    column_pool: int = 1  # >1 pools range-image columns before the OT modules (tiny preset)
+    d_model: int = 256
+    ot_heads: int = 4
+    ot_feedforward: int = 1024
+    cross_blocks: int = 2
+    cross_heads: int = 4
+    clusters: int = 64
+    descriptor_dim: int = 256
+    appearance: bool = True  # False: EINet-rC, the LiDAR branch reads the range only
+    depth_supervision: bool = True  # False: EINet-rL (lambda_d = 0)
+    loss_weights: dict = field(default_factory=lambda: {"depth": 0.01, "triplet": 1.0, "reprojection": 0.01})
+    margin: float = 0.5
+    negative_reduction: str = "sum"  # lazy triplet: "sum" over negatives (OT's code) or "max"
+
+    def __post_init__(self):
+        if self.encoder not in ("resnet18", "resnet34"):
+            raise EINetError(f"EINet config: 'encoder' must be resnet18 or resnet34, got {self.encoder!r}")
+        if self.image_height % 32 or self.image_width % 32:
+            raise EINetError("EINet config: 'image_height' and 'image_width' must be multiples of 32 "
+                             f"(the encoder's stride), got {self.image_height} x {self.image_width}")
+        if self.negative_reduction not in ("sum", "max"):
+            raise EINetError(f"EINet config: 'negative_reduction' must be sum or max, got {self.negative_reduction!r}")
+
+
+PRESETS = {
+    "paper": EINetConfig(),
+    "tiny": EINetConfig(image_height=96, image_width=160, encoder="resnet18", cvt_grid=(3, 5), cvt_blocks=1,
+                        cvt_heads=2, decoder_channels=(8, 16, 32, 64, 128), pseudo_range_height=64,
+                        column_pool=4, d_model=64, ot_heads=2, ot_feedforward=128, cross_heads=2, clusters=8,
+                        descriptor_dim=64),
+}
+
+
+def einet_config(preset: str = "paper", **overrides) -> EINetConfig:
+    if preset not in PRESETS:
+        raise EINetError(f"unknown EINet preset {preset!r}; choose one of {sorted(PRESETS)}")
+    unknown = sorted(set(overrides) - set(EINetConfig.__dataclass_fields__))
+    if unknown:
+        raise EINetError(f"unknown EINet config key(s) {unknown}")
+    return replace(PRESETS[preset], **overrides)

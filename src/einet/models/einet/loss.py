@@ -1,0 +1,37 @@
+"""EINet's training objective on one tuple batch: 0.01 L_d + 1 L_t + 0.01 L_r (weights configurable).
+
+The batch holds the frames of T tuples in order [query, positives..., negatives...] per tuple (the paper's
+"batch size 7" is one tuple of 1 + 2 + 4). Besides the model inputs it needs `sparse_depth` (B, 6, H, W; 0 =
+no target) and `calib["lidar_to_ego"]` (B, 4, 4) for PoseNet's ego -> LiDAR motion.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ..losses import depth_loss, lazy_triplet_loss, reprojection_loss
+from .model import EINet
+
+
+def einet_loss(model: EINet, outputs: dict, batch: dict, positives: int, negatives: int,
+               generator: torch.Generator | None = None) -> dict:
+    cfg = model.cfg
+    size = 1 + positives + negatives
+    desc = outputs["descriptor"].reshape(-1, size, outputs["descriptor"].shape[-1])
+    losses = {"triplet": lazy_triplet_loss(desc[:, 0], desc[:, 1:1 + positives], desc[:, 1 + positives:],
+                                           cfg.margin, cfg.negative_reduction)}
+    if cfg.depth_supervision:
+        losses["depth"] = depth_loss(outputs["depth"], batch["sparse_depth"])
+    # PoseNet: the query against one randomly chosen positive of its tuple.
+    tuples = desc.shape[0]
+    pick = 1 + torch.randint(positives, (tuples,), generator=generator)
+    query_idx = torch.arange(tuples) * size
+    pos_idx = query_idx + pick
+    feats = outputs["encoder_features"]
+    lidar_to_ego = batch["calib"]["lidar_to_ego"]
+    motion = model.posenet(feats[query_idx], feats[pos_idx], lidar_to_ego[query_idx])
+    ranges = batch["lidar_range"][:, 0]
+    losses["reprojection"] = reprojection_loss(ranges[query_idx], ranges[pos_idx], motion)
+    weights = cfg.loss_weights
+    losses["total"] = sum(weights[name] * value for name, value in losses.items())
+    return losses

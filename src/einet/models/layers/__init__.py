@@ -1,0 +1,1 @@
+"""Building blocks shared by EINet and the baselines."""

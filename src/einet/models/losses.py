@@ -1,0 +1,46 @@
+"""Place-recognition losses (paper §III-C, shared/DESIGN.md §5).
+
+- depth: mean L1 between LiDAR depths and the predicted depth at their pixels (valid pixels only);
+- lazy triplet: squared Euclidean distances, the hardest (farthest) positive, a hinge per negative, summed
+  over negatives as OverlapTransformer's code (or their max); the printed formula lacks the hinge;
+- reprojection: mean L1 between the query's range image and the positive's points moved by the predicted
+  pose and projected again, over pixels valid in both.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ..geometry import range_image_to_points
+from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
+from ..preprocess.pseudo import reproject_range_image
+
+
+def depth_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """predicted and target (B, V, H, W); target 0 means no LiDAR point there."""
+    valid = target > 0
+    if not valid.any():
+        return predicted.sum() * 0.0
+    return (predicted[valid] - target[valid]).abs().mean()
+
+
+def lazy_triplet_loss(query: torch.Tensor, positives: torch.Tensor, negatives: torch.Tensor, margin: float = 0.5,
+                      reduction: str = "sum") -> torch.Tensor:
+    """query (T, D), positives (T, P, D), negatives (T, N, D) -> mean over tuples of
+    reduce_n [margin + max_p |q - p|^2 - |q - n|^2]_+ ."""
+    d_pos = ((positives - query[:, None]) ** 2).sum(-1).max(dim=1).values  # hardest positive
+    d_neg = ((negatives - query[:, None]) ** 2).sum(-1)
+    hinge = (margin + d_pos[:, None] - d_neg).clamp(min=0)
+    per_tuple = hinge.sum(1) if reduction == "sum" else hinge.max(1).values
+    return per_tuple.mean()
+
+
+def reprojection_loss(query_range: torch.Tensor, positive_range: torch.Tensor, positive_to_query: torch.Tensor,
+                      spec: RangeImageSpec = LIDAR_RANGE_SPEC) -> torch.Tensor:
+    """(B, H, W) range images of the query and the positive, (B, 4, 4) predicted positive -> query transform."""
+    points, valid = range_image_to_points(positive_range, spec)
+    moved = reproject_range_image(points, positive_to_query, spec, valid=valid)[:, 0]
+    both = (moved > 0) & (query_range > 0)
+    if not both.any():
+        return moved.sum() * 0.0
+    return (moved[both] - query_range[both]).abs().mean()

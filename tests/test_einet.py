@@ -1,0 +1,121 @@
+"""EINet: shapes, forward/backward, the three losses and their gradient paths, the two ablations."""
+
+import math
+
+import pytest
+import torch
+
+from einet.models import create_model
+from einet.models.einet.loss import einet_loss
+from einet.models.losses import depth_loss, lazy_triplet_loss, reprojection_loss
+
+POS, NEG = 2, 4
+
+
+def make_batch(cfg, frames: int, seed: int = 0) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    h, w = cfg.image_height, cfg.image_width
+    yaw = torch.tensor([0, -55, -110, 180, 110, 55.0]) * math.pi / 180
+    cam_to_lidar = torch.eye(4).repeat(frames, 6, 1, 1)
+    # camera x (right), y (down), z (forward) in the LiDAR frame (x right, y forward, z up)
+    cam_to_lidar[..., 0, 0], cam_to_lidar[..., 1, 0] = torch.cos(yaw), -torch.sin(yaw)
+    cam_to_lidar[..., 0, 2], cam_to_lidar[..., 1, 2] = torch.sin(yaw), torch.cos(yaw)
+    cam_to_lidar[..., 1, 1], cam_to_lidar[..., 2, 1], cam_to_lidar[..., 2, 2] = 0, -1, 0
+    k = torch.tensor([[w / 2, 0, w / 2], [0, w / 2, h / 2], [0, 0, 1.0]]).repeat(frames, 6, 1, 1)
+    lidar_range = torch.rand(frames, 5, 32, 1056, generator=g)
+    lidar_range[:, 0] = lidar_range[:, 0] * 40 + 2
+    sparse = torch.rand(frames, 6, h, w, generator=g) * 30
+    sparse[torch.rand(frames, 6, h, w, generator=g) > 0.05] = 0
+    lidar_to_ego = torch.eye(4).repeat(frames, 1, 1)
+    lidar_to_ego[:, :3, 3] = torch.tensor([0.94, 0, 1.84])
+    return {"images": torch.randn(frames, 6, 3, h, w, generator=g), "lidar_range": lidar_range,
+            "sparse_depth": sparse, "calib": {"intrinsics": k, "cam_to_lidar": cam_to_lidar,
+                                              "lidar_to_ego": lidar_to_ego}}
+
+
+def grad_norm(module) -> float:
+    return sum(float(p.grad.abs().sum()) for p in module.parameters() if p.grad is not None)
+
+
+@pytest.mark.parametrize("name", ["einet", "einet_rl", "einet_rc"])
+def test_tiny_forward_backward(name):
+    torch.manual_seed(0)
+    model = create_model(name, preset="tiny")
+    batch = make_batch(model.cfg, 1 + POS + NEG)
+    out = model(batch)
+    assert out["descriptor"].shape == (7, 64)
+    assert torch.allclose(out["descriptor"].norm(dim=1), torch.ones(7), atol=1e-5)
+    d = out["depth"]
+    assert d.shape == (7, 6, 96, 160) and d.min() >= 0.1 - 1e-4 and d.max() <= 80 + 1e-3
+    losses = einet_loss(model, out, batch, POS, NEG, torch.Generator().manual_seed(0))
+    assert ("depth" in losses) == (name != "einet_rl")
+    losses["total"].backward()
+    assert grad_norm(model.fusion) > 0 and grad_norm(model.posenet) > 0
+
+
+@pytest.mark.slow
+def test_paper_preset_has_the_paper_shapes():
+    model = create_model("einet", preset="paper").eval()
+    batch = make_batch(model.cfg, 1)
+    assert batch["images"].shape == (1, 6, 3, 352, 640)
+    with torch.no_grad():
+        out = model(batch)
+    assert out["encoder_features"].shape == (1, 6, 512, 11, 20)
+    assert out["pseudo_range"].shape == (1, 1, 352, 1056) and batch["lidar_range"].shape == (1, 5, 32, 1056)
+    assert out["descriptor"].shape == (1, 256) and out["depth"].shape == (1, 6, 352, 640)
+
+
+def test_gradient_paths():
+    torch.manual_seed(1)
+    model = create_model("einet", preset="tiny")
+    batch = make_batch(model.cfg, 7)
+    encoder = model.camera.layers[0]
+
+    def grads(term):
+        model.zero_grad()
+        out = model(batch)
+        einet_loss(model, out, batch, POS, NEG, torch.Generator().manual_seed(0))[term].backward()
+        return grad_norm(encoder), grad_norm(model.camera.decoder), grad_norm(model.posenet)
+
+    enc, dec, pose = grads("triplet")
+    assert enc > 0 and dec > 0 and pose == 0  # L_t reaches the encoder through the pseudo range image
+    enc, dec, pose = grads("depth")
+    assert dec > 0 and pose == 0
+    enc, dec, pose = grads("reprojection")
+    assert pose > 0  # L_r trains PoseNet (and through it the encoder)
+
+
+def test_ablations():
+    torch.manual_seed(2)
+    rl = create_model("einet_rl", preset="tiny")
+    batch = make_batch(rl.cfg, 7)
+    out = rl(batch)
+    a = einet_loss(rl, out, batch, POS, NEG, torch.Generator().manual_seed(0))["total"]
+    batch["sparse_depth"] = batch["sparse_depth"] * 3 + 1  # other depth targets change nothing for EINet-rL
+    b = einet_loss(rl, rl(batch), batch, POS, NEG, torch.Generator().manual_seed(0))["total"]
+    assert torch.equal(a, b)
+    rc = create_model("einet_rc", preset="tiny").eval()
+    assert rc.ot_lidar.collapse[0].in_channels == 1
+    batch = make_batch(rc.cfg, 2)
+    with torch.no_grad():
+        before = rc(batch)["descriptor"]
+        batch["lidar_range"][:, 1:] = torch.rand_like(batch["lidar_range"][:, 1:])  # other colours
+        assert torch.equal(before, rc(batch)["descriptor"])
+
+
+def test_losses_by_hand():
+    q = torch.tensor([[0.0, 0.0]])
+    same = lazy_triplet_loss(q, q[:, None].repeat(1, 2, 1), torch.tensor([[[3.0, 0], [0, 4.0]]]))
+    assert same.item() == 0.0  # positives at the query, negatives far: nothing to learn
+    pos = torch.tensor([[[0.5, 0.0], [1.0, 0.0]]])  # hardest positive: squared distance 1
+    neg = torch.tensor([[[1.2, 0.0], [0.0, 0.5], [3.0, 0.0]]])  # squared distances 1.44, 0.25, 9
+    assert lazy_triplet_loss(q, pos, neg, 0.5).item() == pytest.approx((0.5 + 1 - 1.44) + (0.5 + 1 - 0.25))
+    assert lazy_triplet_loss(q, pos, neg, 0.5, "max").item() == pytest.approx(0.5 + 1 - 0.25)
+    pred = torch.full((1, 1, 2, 2), 5.0)
+    target = torch.tensor([[[[0.0, 7.0], [4.0, 0.0]]]])
+    assert depth_loss(pred, target).item() == pytest.approx(1.5)  # only the two valid pixels
+    ranges = torch.rand(1, 32, 1056) * 30 + 1
+    assert reprojection_loss(ranges, ranges, torch.eye(4)[None]).item() == pytest.approx(0.0, abs=1e-4)
+    moved = torch.eye(4)[None].clone()
+    moved[0, 0, 3] = 2.0
+    assert reprojection_loss(ranges, ranges, moved).item() > 0.1
