@@ -67,3 +67,13 @@ def test_benchmark_build_stats_evaluate(tables_world, tmp_path, capsys):
     capsys.readouterr()
     assert main(["benchmark", "evaluate", "--split", str(split), "--descriptors", str(partial)]) == 2
     assert "no descriptor for" in capsys.readouterr().err
+
+
+def test_model_list_and_summary(capsys):
+    assert main(["model", "list"]) == 0
+    names = capsys.readouterr().out.split()
+    assert {"einet", "einet_rl", "einet_rc", "scan_context_lidar"} <= set(names)
+    assert main(["model", "summary", "einet", "--preset", "tiny"]) == 0
+    out = capsys.readouterr().out
+    assert "camera" in out and "posenet" in out and "1x64" in out
+    assert main(["model", "summary", "nope"]) == 2

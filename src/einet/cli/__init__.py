@@ -7,10 +7,10 @@ import sys
 
 from .. import __version__
 from ..errors import EINetError
-from . import benchmark, info, preprocess, show, synth
+from . import benchmark, info, model, preprocess, show, synth
 
 # Each module exposes `register(subparsers)`, which adds its subcommand and sets `func`.
-COMMANDS = (synth, info, show, benchmark, preprocess)
+COMMANDS = (synth, info, show, benchmark, preprocess, model)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -89,11 +89,15 @@ class CameraBranch(nn.Module):
             features.append(x)
         return features
 
+    def decode(self, features: list[torch.Tensor], views: int) -> torch.Tensor:
+        """Cross-view blocks, then the depth decoder: -> (B, V, H, W) depth in [min_depth, max_depth]."""
+        features = features[:1] + [cvt(f, views) for cvt, f in zip(self.cross_view, features[1:])]
+        disparity = self.decoder(features)
+        disparity = disparity.reshape(-1, views, *disparity.shape[-2:]).float()
+        return 1 / (self.min_disp + (self.max_disp - self.min_disp) * disparity)
+
     def forward(self, images: torch.Tensor) -> dict:
         b, v = images.shape[:2]
         features = self.encode(images)
         deepest = features[-1]
-        features = features[:1] + [cvt(f, v) for cvt, f in zip(self.cross_view, features[1:])]
-        disparity = self.decoder(features).reshape(b, v, *images.shape[-2:])
-        depth = 1 / (self.min_disp + (self.max_disp - self.min_disp) * disparity)
-        return {"depth": depth, "encoder_features": deepest.reshape(b, v, *deepest.shape[1:])}
+        return {"depth": self.decode(features, v), "encoder_features": deepest.reshape(b, v, *deepest.shape[1:])}

@@ -1,0 +1,39 @@
+"""`einet model list|summary`: what the registry holds, and each model's modules."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("model", help="list registered models; parameter counts and output shapes per module",
+                       description="Inspect the model registry.")
+    cmds = p.add_subparsers(dest="model_command", metavar="STEP", required=True)
+    cmds.add_parser("list", help="registered model names").set_defaults(func=run_list)
+    s = cmds.add_parser("summary", help="parameters and output shape of each module, from one forward pass")
+    s.add_argument("name", help="registered model name, e.g. einet")
+    s.add_argument("--preset", default=None, help="model preset (paper, tiny) where the model has presets")
+    s.set_defaults(func=run_summary)
+
+
+def run_list(args) -> int:
+    from ..models import list_models
+
+    print("\n".join(list_models()))
+    return 0
+
+
+def run_summary(args) -> int:
+    from ..errors import EINetError
+    from ..models import create_model
+    from ..models.summary import summarize
+
+    try:
+        model = create_model(args.name, **({"preset": args.preset} if args.preset else {}))
+    except (KeyError, TypeError) as err:
+        raise EINetError(str(err)) from None
+    rows = summarize(model)
+    width = max(len(r[0]) for r in rows)
+    print(f"{args.name} ({args.preset or 'default'} preset)\n")
+    print(f"{'module':<{width}}  {'parameters':>12}  output")
+    for name, n, shape in rows:
+        print(f"{name:<{width}}  {n:>12,}  {shape}")
+    return 0
