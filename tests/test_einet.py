@@ -55,14 +55,33 @@ def test_tiny_forward_backward(name):
 
 @pytest.mark.slow
 def test_paper_preset_has_the_paper_shapes():
-    model = create_model("einet", preset="paper").eval()
+    model = create_model("einet", preset="paper")
     batch = make_batch(model.cfg, 1)
     assert batch["images"].shape == (1, 6, 3, 352, 640)
-    with torch.no_grad():
-        out = model(batch)
+    out = model(batch)
     assert out["encoder_features"].shape == (1, 6, 512, 11, 20)
     assert out["pseudo_range"].shape == (1, 1, 352, 1056) and batch["lidar_range"].shape == (1, 5, 32, 1056)
     assert out["descriptor"].shape == (1, 256) and out["depth"].shape == (1, 6, 352, 640)
+    (out["descriptor"].sum() + out["depth"].mean()).backward()
+    assert grad_norm(model.camera.layers[0]) > 0
+
+
+@pytest.mark.parametrize("suffix", [".pth", ".safetensors"])
+def test_pretrained_encoder_from_a_local_file(tmp_path, suffix):
+    import torchvision
+    from safetensors.torch import save_file
+
+    torch.manual_seed(5)
+    state = torchvision.models.resnet18(weights=None).state_dict()
+    path = tmp_path / f"resnet18{suffix}"
+    torch.save(state, path) if suffix == ".pth" else save_file({k: v.contiguous() for k, v in state.items()}, path)
+    model = create_model("einet", preset="tiny", pretrained=str(path))
+    assert torch.equal(model.camera.stem[0].weight, state["conv1.weight"])
+    assert torch.equal(model.camera.layers[3][1].conv2.weight, state["layer4.1.conv2.weight"])
+    from einet.errors import EINetError
+
+    with pytest.raises(EINetError, match="not found"):
+        create_model("einet", preset="tiny", pretrained=str(tmp_path / "none.pth"))
 
 
 def test_gradient_paths():

@@ -12,7 +12,7 @@ class EINetConfig:
     image_height: int = 352
     image_width: int = 640
     encoder: str = "resnet34"
-    pretrained: bool = False
+    pretrained: bool | str = False  # True: torchvision's ImageNet weights; a path: a saved state dict
     cvt_grid: tuple[int, int] = (11, 20)  # every scale is pooled to this per view for the cross-view attention
     cvt_blocks: int = 4  # per scale (SurroundDepth uses 8)
     cvt_heads: int = 8
