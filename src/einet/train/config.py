@@ -1,0 +1,28 @@
+"""Training settings; defaults are the paper's (Adam, lr 1e-5, x0.5 every 5 epochs, 20 epochs)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from ..errors import EINetError
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    model: str = "einet"
+    preset: str = "paper"
+    epochs: int = 20
+    lr: float = 1e-5
+    lr_step: int = 5
+    lr_gamma: float = 0.5
+    seed: int = 0
+    steps_per_epoch: int = 0  # 0: every training tuple once per epoch; >0: a fixed budget
+    validate: bool = True
+
+    def __post_init__(self):
+        if self.epochs < 1 or self.lr <= 0 or self.lr_step < 1 or not 0 < self.lr_gamma <= 1:
+            raise EINetError("train config: epochs >= 1, lr > 0, lr_step >= 1 and 0 < lr_gamma <= 1 are required, "
+                             f"got {asdict(self)}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)

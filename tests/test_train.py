@@ -1,0 +1,64 @@
+"""einet train: exact resume, refusal of foreign or damaged checkpoints."""
+
+import pytest
+import torch
+
+from einet.cli import main
+from einet.errors import EINetError
+from einet.train.config import TrainConfig
+from einet.train.loop import train
+
+SMALLER = dict(image_height=64, image_width=96, cvt_grid=(2, 3), column_pool=8, pseudo_range_height=32)
+
+
+@pytest.fixture(scope="module")
+def inputs(tiny_world, tmp_path_factory):
+    root = tmp_path_factory.mktemp("trainrun")
+    assert main(["benchmark", "build", "--dataroot", str(tiny_world), "--locations", "boston-seaport",
+                 "--out", str(root / "split")]) == 0
+    assert main(["preprocess", "--dataroot", str(tiny_world), "--split", str(root / "split"), "--out",
+                 str(root / "cache"), "--image-size", "96x64", "--workers", "2", "--quiet"]) == 0
+    return tiny_world, root / "split", root / "cache"
+
+
+def _run(inputs, out, epochs, resume=False, **kw):
+    world, split, cache = inputs
+    cfg = TrainConfig(preset="tiny", epochs=epochs, lr=1e-4, steps_per_epoch=2, validate=False, **kw)
+    return train(world, "v1.0-trainval", split, cache, out, cfg, resume=resume, progress=False, **SMALLER)
+
+
+def test_resume_continues_exactly(inputs, tmp_path):
+    straight = _run(inputs, tmp_path / "a", 2)["model"].state_dict()
+    _run(inputs, tmp_path / "b", 1)
+    resumed = _run(inputs, tmp_path / "b", 2, resume=True)["model"].state_dict()
+    assert all(torch.equal(straight[k], resumed[k]) for k in straight)
+    log = (tmp_path / "b" / "log.csv").read_text().splitlines()
+    assert log[0].startswith("epoch,loss,lr") and len(log) == 3
+
+
+def test_foreign_and_damaged_checkpoints_are_refused(inputs, tmp_path):
+    _run(inputs, tmp_path / "r", 1)
+    with pytest.raises(EINetError, match="already holds checkpoints"):
+        _run(inputs, tmp_path / "r", 2)
+    world, split, cache = inputs
+    other = TrainConfig(model="einet_rc", preset="tiny", epochs=2, steps_per_epoch=1, validate=False)
+    with pytest.raises(EINetError, match="checkpoint of model 'einet'.*'einet_rc'"):
+        train(world, "v1.0-trainval", split, cache, tmp_path / "r", other, resume=True, progress=False, **SMALLER)
+    weights = tmp_path / "r" / "checkpoints" / "epoch_001.safetensors"
+    weights.write_bytes(weights.read_bytes()[:1000])
+    with pytest.raises(EINetError, match="damaged or truncated"):
+        _run(inputs, tmp_path / "r", 2, resume=True)
+
+
+def test_cli_trains_validates_and_refuses_a_cache_of_another_resolution(inputs, tmp_path, capsys):
+    world, split, cache = inputs
+    args = ["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--preset", "tiny",
+            "--epochs", "1", "--steps-per-epoch", "1", "--quiet", "--out", str(tmp_path / "run")]
+    assert main(args) == 2
+    assert "run einet preprocess --image-size 160x96" in capsys.readouterr().err
+    result = _run(inputs, tmp_path / "v", 1)
+    assert result["epochs"][0]["loss"] > 0
+    cfg = TrainConfig(preset="tiny", epochs=1, steps_per_epoch=1, validate=True)
+    validated = train(world, "v1.0-trainval", split, cache, tmp_path / "w", cfg, progress=False, **SMALLER)
+    row = validated["epochs"][0]
+    assert 0 <= row["val_ar@1"] <= row["val_ar@20"] <= 100
