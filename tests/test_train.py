@@ -62,3 +62,29 @@ def test_cli_trains_validates_and_refuses_a_cache_of_another_resolution(inputs, 
     validated = train(world, "v1.0-trainval", split, cache, tmp_path / "w", cfg, progress=False, **SMALLER)
     row = validated["epochs"][0]
     assert 0 <= row["val_ar@1"] <= row["val_ar@20"] <= 100
+
+
+def test_evaluate_a_run_end_to_end(inputs, tmp_path, capsys):
+    """train -> evaluate on the strict protocol writes metrics, descriptors and the retrieval figure."""
+    import json
+
+    import numpy as np
+
+    world, _, cache = inputs
+    strict = tmp_path / "strict"
+    assert main(["benchmark", "build", "--dataroot", str(world), "--locations", "boston-seaport", "--protocol",
+                 "strict", "--out", str(strict)]) == 0
+    cfg = TrainConfig(preset="tiny", epochs=1, lr=3e-4, steps_per_epoch=2, validate=False)
+    train(world, "v1.0-trainval", strict, cache, tmp_path / "run", cfg, progress=False, **SMALLER)
+    assert main(["evaluate", "--dataroot", str(world), "--run", str(tmp_path / "run"), "--split", str(strict)]) == 0
+    assert "AR@1" in capsys.readouterr().out
+    out = tmp_path / "run" / "eval-test"
+    assert {p.name for p in out.iterdir()} >= {"results.json", "results.md", "descriptors.npz", "retrievals.png"}
+    r = json.loads((out / "results.json").read_text())["locations"]["boston-seaport"]
+    ar = [r["recall_at"][n] for n in ("1", "5", "10", "20")]
+    assert ar == sorted(ar) and 0 <= ar[0] and ar[-1] <= 100 and r["queries"] > 0
+    # The exported descriptors evaluate to the same numbers through `einet benchmark evaluate`.
+    assert main(["benchmark", "evaluate", "--split", str(strict), "--descriptors", str(out / "descriptors.npz"),
+                 "--out", str(tmp_path / "again.json")]) == 0
+    again = json.loads((tmp_path / "again.json").read_text())["locations"]["boston-seaport"]
+    assert np.allclose([again["recall_at"][n] for n in ("1", "5", "10", "20")], ar)

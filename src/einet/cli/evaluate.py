@@ -1,0 +1,28 @@
+"""`einet evaluate`: a trained run on a NUSC-PR split (AR@1/5/10/20, F1max, JSON, Markdown, PNG)."""
+
+from __future__ import annotations
+
+from .common import add_dataroot_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser("evaluate", help="evaluate a training run's checkpoint on a NUSC-PR split",
+                       description="Compute descriptors of the database and the queries with a run's checkpoint "
+                                   "(the latest by default) and write AR@N, F1max, the descriptors and a figure "
+                                   "of retrievals to RUN/eval-<set>/.")
+    add_dataroot_args(p)
+    p.add_argument("--run", required=True, help="run folder written by einet train")
+    p.add_argument("--split", required=True)
+    p.add_argument("--set", default="test", choices=["test", "val"], dest="query_set")
+    p.add_argument("--epoch", type=int, default=None, help="checkpoint epoch (default: the latest)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..benchmark.evaluate import markdown_table
+    from ..evaluate.run import evaluate_run
+
+    result = evaluate_run(args.run, args.split, args.dataroot, args.version, args.query_set, args.epoch)
+    print(markdown_table(result))
+    print(f"\nwritten {args.run}/eval-{args.query_set}/")
+    return 0

@@ -1,0 +1,1 @@
+"""Evaluating a trained run on a NUSC-PR split."""

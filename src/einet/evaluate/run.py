@@ -1,0 +1,84 @@
+"""`einet evaluate`: descriptors of database and queries from a run's checkpoint, AR@N and F1max, a figure.
+
+Writes RUN/eval-<set>/results.json, results.md, descriptors.npz (tokens -> vectors, which
+`einet benchmark evaluate` also reads) and retrievals.png (a few queries with their top retrievals).
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import msgspec
+import numpy as np
+
+from ..benchmark.evaluate import evaluate_split, markdown_table
+from ..benchmark.files import load_manifest, load_set
+from ..benchmark.metrics import retrieve
+from ..data import FrameLoader
+from ..errors import EINetError
+from ..io import write_bytes, write_json
+from ..models import create_model
+from ..nuscenes import NuScenesReader, read_image
+from ..report.figures import pyplot, save_figure
+from ..train.checkpoint import latest_epoch, load_checkpoint
+from ..train.loop import describe
+
+
+def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, version: str, query_set: str = "test",
+                 epoch: int | None = None) -> dict:
+    run, split = Path(run), Path(split)
+    info_path = run / "run.json"
+    if not info_path.is_file():
+        raise EINetError(f"{run}: not a training run (no run.json)")
+    meta = msgspec.json.decode(info_path.read_bytes())
+    epoch = epoch or latest_epoch(run)
+    if epoch is None:
+        raise EINetError(f"{run}: no checkpoint to evaluate")
+    model = create_model(meta["model"], preset=meta["preset"], **meta.get("overrides", {}))
+    load_checkpoint(run, epoch, model, expect={"model": meta["model"], "preset": meta["preset"]})
+    reader = NuScenesReader(dataroot, version)
+    loader = FrameLoader(reader, meta["cache"])
+    manifest = load_manifest(split)
+    tokens = sorted({t for loc in manifest["config"]["locations"] for name in ("database", query_set)
+                     for t in load_set(split, loc, name).tokens})
+    vectors = describe(model, loader, tokens)
+    table = dict(zip(tokens, vectors))
+    result = evaluate_split(split, table, query_set)
+    result.update(run=str(run), epoch=epoch, model=meta["model"], preset=meta["preset"])
+    out = run / f"eval-{query_set}"
+    write_json(out / "results.json", result)
+    write_bytes(out / "results.md", (markdown_table(result) + "\n").encode())
+    buf = io.BytesIO()
+    np.savez(buf, tokens=np.array(tokens), descriptors=vectors.astype(np.float32))
+    write_bytes(out / "descriptors.npz", buf.getvalue())
+    retrieval_figure(reader, split, manifest["config"]["locations"][0], query_set, table, out / "retrievals.png")
+    return result
+
+
+def retrieval_figure(reader: NuScenesReader, split: Path, location: str, query_set: str, table: dict, out: Path,
+                     queries: int = 4, top: int = 3) -> Path:
+    """CAM_FRONT of a few queries and of their top retrievals: green frame = in the ground truth, red = not."""
+    db, qs = load_set(split, location, "database"), load_set(split, location, query_set)
+    plt = pyplot()
+    fig, axes = plt.subplots(queries, top + 1, figsize=(3 * (top + 1), 1.9 * queries), squeeze=False)
+    frames = {f.sample_token: f for f in reader.frames([location])}
+    if len(qs) and len(db):
+        picks = np.linspace(0, len(qs) - 1, min(queries, len(qs))).astype(int)
+        _, idx = retrieve(np.stack([table[t] for t in db.tokens]), np.stack([table[qs.tokens[i]] for i in picks]), top)
+        for row, (q, ranked) in enumerate(zip(picks, idx)):
+            cells = [(qs.tokens[q], "query", "black")]
+            cells += [(db.tokens[j], f"top {k + 1}", "green" if j in set(qs.ground_truth[q].tolist()) else "red")
+                      for k, j in enumerate(ranked)]
+            for col, (token, label, colour) in enumerate(cells):
+                ax = axes[row, col]
+                ax.imshow(read_image(reader.path(frames[token].cameras[0])))
+                ax.set_title(label, fontsize=8, color=colour)
+                for spine in ax.spines.values():
+                    spine.set_edgecolor(colour)
+                    spine.set_linewidth(3)
+                ax.set_xticks([])
+                ax.set_yticks([])
+    fig.suptitle(f"{location}: {query_set} queries and their retrievals (CAM_FRONT)")
+    fig.tight_layout()
+    return save_figure(fig, out)
