@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from array_api_compat import array_namespace, is_torch_array
+from array_api_compat import device as _device
 
 EMPTY = -1.0
 
@@ -177,9 +178,3 @@ def range_image_to_points(image, spec: RangeImageSpec):
     directions = xp.reshape(xp.stack([x, y, zr], axis=-1), (h * w, 3))
     flat = xp.reshape(image, (*image.shape[:-2], h * w))
     return flat[..., None] * directions, flat > 0
-
-
-def _device(x):
-    from array_api_compat import device
-
-    return device(x)

@@ -7,6 +7,7 @@ reader and the synthetic world and torch tensors inside models. Leading batch di
 from __future__ import annotations
 
 from array_api_compat import array_namespace
+from array_api_compat import device as _device
 
 
 def quat_to_matrix(q):
@@ -88,9 +89,3 @@ def transform_points(t, points):
     if points.shape[-1] == 3:
         return xyz
     return xp.concat([xyz, points[..., 3:]], axis=-1)
-
-
-def _device(x):
-    from array_api_compat import device
-
-    return device(x)
