@@ -39,3 +39,20 @@ def tables_world(tmp_path_factory):
     root = tmp_path_factory.mktemp("tiny-tables")
     generate(root, "tiny", seed=0, metadata_only=True, progress=False)
     return root
+
+
+# Tiny EINet at 96 x 64 so that tests can train it for tens of steps on a CPU.
+SMALLER_EINET = dict(image_height=64, image_width=96, cvt_grid=(2, 3), column_pool=8, pseudo_range_height=32)
+
+
+@pytest.fixture(scope="session")
+def tiny_train_inputs(tiny_world, tmp_path_factory):
+    """(world, supervised/paper split, cache at 96 x 64) of the tiny world, for training tests."""
+    from einet.cli import main
+
+    root = tmp_path_factory.mktemp("tiny-train")
+    assert main(["benchmark", "build", "--dataroot", str(tiny_world), "--locations", "boston-seaport",
+                 "--out", str(root / "split")]) == 0
+    assert main(["preprocess", "--dataroot", str(tiny_world), "--split", str(root / "split"), "--out",
+                 str(root / "cache"), "--image-size", "96x64", "--workers", "2", "--quiet"]) == 0
+    return tiny_world, root / "split", root / "cache"

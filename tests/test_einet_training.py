@@ -5,24 +5,20 @@ import random
 import pytest
 import torch
 
-from einet.cli import main
 from einet.data import FrameLoader, training_tuples
 from einet.models import create_model
 from einet.models.einet.loss import einet_loss
 from einet.nuscenes import NuScenesReader
 
-SMALLER = dict(image_height=64, image_width=96, cvt_grid=(2, 3), column_pool=8, pseudo_range_height=32)
+from .conftest import SMALLER_EINET
+
+SMALLER = SMALLER_EINET
 
 
 @pytest.fixture(scope="module")
-def tuples_and_loader(tiny_world, tmp_path_factory):
-    root = tmp_path_factory.mktemp("train")
-    assert main(["benchmark", "build", "--dataroot", str(tiny_world), "--locations", "boston-seaport",
-                 "--out", str(root / "split")]) == 0
-    assert main(["preprocess", "--dataroot", str(tiny_world), "--split", str(root / "split"), "--out",
-                 str(root / "cache"), "--image-size", "96x64", "--workers", "2", "--quiet"]) == 0
-    loader = FrameLoader(NuScenesReader(tiny_world), root / "cache")
-    return training_tuples(root / "split"), loader
+def tuples_and_loader(tiny_train_inputs):
+    world, split, cache = tiny_train_inputs
+    return training_tuples(split), FrameLoader(NuScenesReader(world), cache)
 
 
 def test_batches_follow_the_conventions(tuples_and_loader):

@@ -8,17 +8,14 @@ from einet.errors import EINetError
 from einet.train.config import TrainConfig
 from einet.train.loop import train
 
-SMALLER = dict(image_height=64, image_width=96, cvt_grid=(2, 3), column_pool=8, pseudo_range_height=32)
+from .conftest import SMALLER_EINET
+
+SMALLER = SMALLER_EINET
 
 
-@pytest.fixture(scope="module")
-def inputs(tiny_world, tmp_path_factory):
-    root = tmp_path_factory.mktemp("trainrun")
-    assert main(["benchmark", "build", "--dataroot", str(tiny_world), "--locations", "boston-seaport",
-                 "--out", str(root / "split")]) == 0
-    assert main(["preprocess", "--dataroot", str(tiny_world), "--split", str(root / "split"), "--out",
-                 str(root / "cache"), "--image-size", "96x64", "--workers", "2", "--quiet"]) == 0
-    return tiny_world, root / "split", root / "cache"
+@pytest.fixture()
+def inputs(tiny_train_inputs):
+    return tiny_train_inputs
 
 
 def _run(inputs, out, epochs, resume=False, **kw):
