@@ -15,9 +15,9 @@ import torch
 from PIL import Image
 
 from ..benchmark.files import load_manifest, load_set
-from ..models.handcrafted import IMAGENET_MEAN, IMAGENET_STD
 from ..nuscenes import NuScenesReader, read_image
 from ..preprocess.cache import load_record, rendered_from_record, sparse_to_dense
+from .images import normalise_images
 
 
 class FrameLoader:
@@ -28,15 +28,12 @@ class FrameLoader:
         manifest = msgspec.json.decode((self.cache / "manifest.json").read_bytes())
         self.height, self.width = manifest["config"]["image_height"], manifest["config"]["image_width"]
         self.frames = {f.sample_token: f for f in reader.frames()}
-        self.mean = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
-        self.std = torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
 
     def _images(self, frame) -> torch.Tensor:
         views = [np.asarray(Image.fromarray(read_image(self.reader.path(c))).resize((self.width, self.height),
                                                                                     Image.BILINEAR))
                  for c in frame.cameras]
-        x = torch.from_numpy(np.stack(views)).permute(0, 3, 1, 2).float() / 255.0
-        return (x - self.mean) / self.std
+        return normalise_images(np.stack(views))
 
     def batch(self, tokens: list[str]) -> dict:
         images, ranges, depth, k, cam, ego, pose = [], [], [], [], [], [], []

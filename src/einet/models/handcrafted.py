@@ -16,10 +16,8 @@ import math
 import torch
 from torch import nn
 
+from ..data.images import IMAGENET_MEAN, IMAGENET_STD
 from .registry import register_model
-
-IMAGENET_MEAN = (0.485, 0.456, 0.406)
-IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
 def _l2(x: torch.Tensor) -> torch.Tensor:

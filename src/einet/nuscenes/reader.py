@@ -181,9 +181,8 @@ class NuScenesReader:
             values[index[hit]] = np.array([rows[i].translation + rows[i].rotation for i in hit], float).reshape(-1, 7)
 
         reduce_table(root, "ego_pose", collect)
-        # Rows that share an ego pose token: the index returned one of them; copy to the others.
-        shared = row_of_pose.lookup(pose_tokens)
-        values = values[shared]
+        if not row_of_pose.unique:  # rows sharing an ego pose token: one got the values; copy to the others
+            values = values[row_of_pose.lookup(pose_tokens)]
         absent = np.flatnonzero(np.isnan(values[:, 0]))
         if len(absent):
             i = int(absent[0])

@@ -31,8 +31,10 @@ class TokenIndex:
             high = words[order, 0]
             if len(high) < 2 or (high[1:] != high[:-1]).all():  # the high word alone identifies a row
                 self._order, self._high, self._low = order, high, words[order, 1]
+                self.unique = True
                 return
         self._dict = {t: i for i, t in enumerate(tokens)}
+        self.unique = len(self._dict) == len(tokens)  # False: a repeated token maps to its last row
 
     def lookup(self, tokens: list[str]) -> np.ndarray:
         if self._dict is None:

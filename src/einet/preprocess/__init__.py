@@ -11,9 +11,9 @@ from .appearance import render_appearance, rendered_range_image
 from .baseline_inputs import cvtnet_inputs, occupancy_grid
 from .depth import sparse_depth
 from .lidar import lidar_range_image, remove_close
-from .pseudo import pixel_rays, pseudo_depth_range_image, reproject_range_image
+from .pseudo import pseudo_depth_range_image, reproject_range_image
 
 __all__ = [
     "render_appearance", "rendered_range_image", "cvtnet_inputs", "occupancy_grid", "sparse_depth",
-    "lidar_range_image", "remove_close", "pixel_rays", "pseudo_depth_range_image", "reproject_range_image",
+    "lidar_range_image", "remove_close", "pseudo_depth_range_image", "reproject_range_image",
 ]

@@ -17,12 +17,8 @@ from ..geometry import range_image, transform_points
 from ..geometry.projection import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC, RangeImageSpec
 
 
-def pixel_rays(intrinsics: torch.Tensor, height: int, width: int) -> torch.Tensor:
-    """(B, C, H*W, 3) rays K^-1 [u + 0.5, v + 0.5, 1] through the pixel centres, with z = 1."""
-    return _pixel_grid(height, width, intrinsics) @ torch.linalg.inv(intrinsics).transpose(-1, -2)
-
-
 def _pixel_grid(height: int, width: int, like: torch.Tensor) -> torch.Tensor:
+    """(H*W, 3) homogeneous pixel centres [u + 0.5, v + 0.5, 1]."""
     v, u = torch.meshgrid(torch.arange(height, device=like.device, dtype=like.dtype) + 0.5,
                           torch.arange(width, device=like.device, dtype=like.dtype) + 0.5, indexing="ij")
     return torch.stack([u, v, torch.ones_like(u)], -1).reshape(-1, 3)
