@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from ..data.images import IMAGENET_MEAN, IMAGENET_STD
+from .base import PlaceModel
 from .registry import register_model
 
 
@@ -24,7 +25,7 @@ def _l2(x: torch.Tensor) -> torch.Tensor:
     return nn.functional.normalize(x, dim=-1)
 
 
-class ScanContextLidar(nn.Module):
+class ScanContextLidar(PlaceModel):
     required_inputs = ("points",)
 
     def __init__(self, rings: int = 20, sectors: int = 60, max_range: float = 60.0, harmonics: int = 6,
@@ -54,7 +55,7 @@ class ScanContextLidar(nn.Module):
         return {"descriptor": _l2(torch.stack(out))}
 
 
-class ColourLayoutCamera(nn.Module):
+class ColourLayoutCamera(PlaceModel):
     required_inputs = ("images",)
 
     def __init__(self, grid: tuple[int, int] = (4, 8)):
@@ -71,7 +72,7 @@ class ColourLayoutCamera(nn.Module):
         return {"descriptor": _l2((cells - 1).flatten(1))}
 
 
-class HandcraftedFusion(nn.Module):
+class HandcraftedFusion(PlaceModel):
     required_inputs = ("points", "images")
 
     def __init__(self, lidar_weight: float = 0.5, **lidar_kwargs):

@@ -5,6 +5,12 @@
   over negatives as OverlapTransformer's code (or their max); the printed formula lacks the hinge;
 - reprojection: mean L1 between the query's range image and the positive's points moved by the predicted
   pose and projected again, over pixels valid in both.
+The baselines' own objectives (shared/reference/baselines.md):
+- triplet margin (LCPR, NetVLAD): plain L2 distances, the feature-closest positive, a hinge per negative,
+  averaged over negatives (LCPR, margin 0.5; NetVLAD's margin sqrt(0.1));
+- pairwise margin (AdaFusion): [alpha + y (|x1 - x2|_1 - m)]_+ with y = +1 for positive pairs, -1 for
+  negative pairs, m = 25, alpha = 1, L1 distances on the unnormalised descriptor.
+Every batch of tuples is laid out [query, positives..., negatives...] per tuple.
 """
 
 from __future__ import annotations
@@ -22,6 +28,12 @@ def depth_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     if not valid.any():
         return predicted.sum() * 0.0
     return (predicted[valid] - target[valid]).abs().mean()
+
+
+def split_tuples(descriptor: torch.Tensor, positives: int, negatives: int):
+    """(T * (1 + P + N), D) -> query (T, D), positives (T, P, D), negatives (T, N, D)."""
+    d = descriptor.reshape(-1, 1 + positives + negatives, descriptor.shape[-1])
+    return d[:, 0], d[:, 1:1 + positives], d[:, 1 + positives:]
 
 
 def lazy_triplet_loss(query: torch.Tensor, positives: torch.Tensor, negatives: torch.Tensor, margin: float = 0.5,
@@ -44,3 +56,19 @@ def reprojection_loss(query_range: torch.Tensor, positive_range: torch.Tensor, p
     if not both.any():
         return moved.sum() * 0.0
     return (moved[both] - query_range[both]).abs().mean()
+
+
+def triplet_margin_loss(query: torch.Tensor, positives: torch.Tensor, negatives: torch.Tensor,
+                        margin: float = 0.5) -> torch.Tensor:
+    """Mean over tuples and negatives of [margin + |q - p*| - |q - n|]_+, p* the feature-closest positive."""
+    d_pos = (positives - query[:, None]).norm(dim=-1).min(dim=1).values
+    d_neg = (negatives - query[:, None]).norm(dim=-1)
+    return (margin + d_pos[:, None] - d_neg).clamp(min=0).mean()
+
+
+def pairwise_margin_loss(query: torch.Tensor, positives: torch.Tensor, negatives: torch.Tensor,
+                         margin: float = 25.0, alpha: float = 1.0) -> torch.Tensor:
+    """Mean over all (query, positive) and (query, negative) pairs of [alpha + y (|x1 - x2|_1 - margin)]_+."""
+    d_pos = (positives - query[:, None]).abs().sum(-1)
+    d_neg = (negatives - query[:, None]).abs().sum(-1)
+    return torch.cat([(alpha + d_pos - margin).clamp(min=0), (alpha - d_neg + margin).clamp(min=0)], 1).mean()

@@ -25,6 +25,14 @@ def list_models() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def has_presets(name: str) -> bool:
+    """Whether a model takes `preset=` (paper / tiny); training-free descriptors take none."""
+    import inspect
+
+    _import_all()
+    return "preset" in inspect.signature(_REGISTRY[name]).parameters
+
+
 def create_model(name: str, **overrides):
     _import_all()
     if name not in _REGISTRY:
@@ -33,4 +41,4 @@ def create_model(name: str, **overrides):
 
 
 def _import_all() -> None:
-    from . import einet, handcrafted  # noqa: F401  (register on import)
+    from . import baselines, einet, handcrafted  # noqa: F401  (register on import)

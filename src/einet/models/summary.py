@@ -7,9 +7,8 @@ from torch import nn
 
 
 def example_batch(model: nn.Module, frames: int = 1) -> dict:
-    """Random inputs of the shapes a model's config asks for (camera poses: the nuScenes ring)."""
-    cfg = getattr(model, "cfg", None)
-    h, w = (cfg.image_height, cfg.image_width) if cfg is not None else (96, 160)
+    """Random inputs of the shapes a model asks for (camera poses: the nuScenes ring)."""
+    w, h = getattr(model, "image_size", None) or (160, 96)
     g = torch.Generator().manual_seed(0)
     k = torch.tensor([[w / 2, 0, w / 2], [0, w / 2, h / 2], [0, 0, 1.0]]).repeat(frames, 6, 1, 1)
     yaw = torch.deg2rad(torch.tensor([0, -55, -110, 180, 110, 55.0]))
@@ -18,9 +17,15 @@ def example_batch(model: nn.Module, frames: int = 1) -> dict:
     cam[..., 1, 1], cam[..., 2, 1], cam[..., 2, 2] = 0, -1, 0
     lidar_range = torch.rand(frames, 5, 32, 1056, generator=g)
     lidar_range[:, 0] = lidar_range[:, 0] * 40 + 2
+    range_bev = torch.rand(frames, 10, 32, 1056, generator=g) * 20
+    sparse = torch.rand(frames, 6, h, w, generator=g) * 30
+    sparse[torch.rand(frames, 6, h, w, generator=g) > 0.05] = 0
+    lidar_to_ego = torch.eye(4).repeat(frames, 1, 1)
+    lidar_to_ego[:, :3, 3] = torch.tensor([0.94, 0, 1.84])
     return {"images": torch.randn(frames, 6, 3, h, w, generator=g), "lidar_range": lidar_range,
-            "points": [torch.randn(30000, 4, generator=g) * 20 for _ in range(frames)],
-            "calib": {"intrinsics": k, "cam_to_lidar": cam, "lidar_to_ego": torch.eye(4).repeat(frames, 1, 1)}}
+            "range_bev": range_bev, "occupancy": (torch.rand(frames, 72, 72, 48, generator=g) > 0.97).to(torch.uint8),
+            "sparse_depth": sparse, "points": [torch.randn(30000, 4, generator=g) * 20 for _ in range(frames)],
+            "calib": {"intrinsics": k, "cam_to_lidar": cam, "lidar_to_ego": lidar_to_ego}}
 
 
 def _shape(x) -> str:

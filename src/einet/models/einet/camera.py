@@ -10,13 +10,10 @@ gives a sigmoid disparity at the input resolution, mapped to depth in [0.1, 80] 
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import torch
-import torchvision
 from torch import nn
 
-from ...errors import EINetError
+from ..layers.backbones import torchvision_backbone
 from .config import EINetConfig
 
 
@@ -64,34 +61,10 @@ class DepthDecoder(nn.Module):
         return torch.sigmoid(self.disparity(x))
 
 
-def imagenet_resnet(name: str, pretrained: bool | str) -> nn.Module:
-    """A torchvision ResNet; `pretrained` True takes torchvision's ImageNet weights (from its cache, else a
-    download), a path loads a saved state dict (.pth read with weights_only=True, or .safetensors)."""
-    if pretrained is True:
-        weights = {"resnet18": torchvision.models.ResNet18_Weights.DEFAULT,
-                   "resnet34": torchvision.models.ResNet34_Weights.DEFAULT}[name]
-        return getattr(torchvision.models, name)(weights=weights)
-    resnet = getattr(torchvision.models, name)(weights=None)
-    if pretrained:
-        path = Path(pretrained)
-        if not path.is_file():
-            raise EINetError(f"{path}: encoder weights not found")
-        if path.suffix == ".safetensors":
-            from safetensors.torch import load_file
-
-            state = load_file(path)
-        else:
-            state = torch.load(path, map_location="cpu", weights_only=True)
-        missing, unexpected = resnet.load_state_dict(state, strict=False)
-        if missing:
-            raise EINetError(f"{path}: not a {name} state dict (missing {missing[:3]}...)")
-    return resnet
-
-
 class CameraBranch(nn.Module):
     def __init__(self, cfg: EINetConfig, views: int = 6):
         super().__init__()
-        resnet = imagenet_resnet(cfg.encoder, cfg.pretrained)
+        resnet = torchvision_backbone(cfg.encoder, cfg.pretrained)
         self.stem = nn.Sequential(resnet.conv1, resnet.bn1, resnet.relu)
         self.pool = resnet.maxpool
         self.layers = nn.ModuleList([resnet.layer1, resnet.layer2, resnet.layer3, resnet.layer4])

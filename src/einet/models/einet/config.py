@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from ...errors import EINetError
+from ..presets import preset_config
 
 
 @dataclass(frozen=True)
@@ -56,9 +57,4 @@ PRESETS = {
 
 
 def einet_config(preset: str = "paper", **overrides) -> EINetConfig:
-    if preset not in PRESETS:
-        raise EINetError(f"unknown EINet preset {preset!r}; choose one of {sorted(PRESETS)}")
-    unknown = sorted(set(overrides) - set(EINetConfig.__dataclass_fields__))
-    if unknown:
-        raise EINetError(f"unknown EINet config key(s) {unknown}")
-    return replace(PRESETS[preset], **overrides)
+    return preset_config("EINet", PRESETS, preset, overrides)

@@ -9,21 +9,19 @@ from __future__ import annotations
 
 import torch
 
-from ..losses import depth_loss, lazy_triplet_loss, reprojection_loss
-from .model import EINet
+from ..losses import depth_loss, lazy_triplet_loss, reprojection_loss, split_tuples
 
 
-def einet_loss(model: EINet, outputs: dict, batch: dict, positives: int, negatives: int,
+def einet_loss(model, outputs: dict, batch: dict, positives: int, negatives: int,
                generator: torch.Generator | None = None) -> dict:
     cfg = model.cfg
     size = 1 + positives + negatives
-    desc = outputs["descriptor"].reshape(-1, size, outputs["descriptor"].shape[-1])
-    losses = {"triplet": lazy_triplet_loss(desc[:, 0], desc[:, 1:1 + positives], desc[:, 1 + positives:],
-                                           cfg.margin, cfg.negative_reduction)}
+    query, pos, neg = split_tuples(outputs["descriptor"], positives, negatives)
+    losses = {"triplet": lazy_triplet_loss(query, pos, neg, cfg.margin, cfg.negative_reduction)}
     if cfg.depth_supervision:
         losses["depth"] = depth_loss(outputs["depth"], batch["sparse_depth"])
     # PoseNet: the query against one randomly chosen positive of its tuple.
-    tuples = desc.shape[0]
+    tuples = query.shape[0]
     pick = 1 + torch.randint(positives, (tuples,), generator=generator)
     query_idx = torch.arange(tuples) * size
     pos_idx = query_idx + pick

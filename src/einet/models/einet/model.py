@@ -3,25 +3,28 @@
 forward(batch) reads `images` (B, 6, 3, H, W), `lidar_range` (B, 5, 32, 1056) rendered range image (range,
 R, G, B, visible; EINet-rC reads channel 0 only) and `calib` {"intrinsics" (B, 6, 3, 3) at the working
 resolution, "cam_to_lidar" (B, 6, 4, 4)}; it returns the unit-norm descriptor, the pseudo depth maps, the
-pseudo range image and the deepest encoder features (for PoseNet).
+pseudo range image and the deepest encoder features (for PoseNet). Training also reads `sparse_depth`.
 """
 
 from __future__ import annotations
 
 import torch
-from torch import nn
 
 from ...geometry.projection import RangeImageSpec
 from ...preprocess.pseudo import pseudo_depth_range_image
-from ..layers.overlap import OverlapModule
+from ..base import PlaceModel
+from ..layers.overlap import OverlapModule, pool_columns
 from .camera import CameraBranch
 from .config import EINetConfig
 from .fusion import CrossModalTransformer
+from .loss import einet_loss
 from .posenet import PoseNet
 
 
-class EINet(nn.Module):
-    required_inputs = ("images", "lidar_range", "calib")
+class EINet(PlaceModel):
+    required_inputs = ("images", "lidar_range", "calib", "sparse_depth")
+    original = {"note": "not released by its authors; sizes from the paper (shared/DESIGN.md §5)",
+                "descriptor_dim": 256}
 
     def __init__(self, cfg: EINetConfig):
         super().__init__()
@@ -36,18 +39,17 @@ class EINet(nn.Module):
                                             cfg.descriptor_dim)
         self.posenet = PoseNet()
 
-    def _columns(self, image: torch.Tensor) -> torch.Tensor:
-        """Pool columns (tiny preset) with the maximum, which keeps the image's yaw structure."""
-        p = self.cfg.column_pool
-        return image if p == 1 else nn.functional.max_pool2d(image, (1, p))
-
     def forward(self, batch: dict) -> dict:
         camera = self.camera(batch["images"])
         calib = batch["calib"]
         pseudo = pseudo_depth_range_image(camera["depth"], calib["intrinsics"], calib["cam_to_lidar"],
                                           self.pseudo_spec)
         lidar = batch["lidar_range"] if self.cfg.appearance else batch["lidar_range"][:, :1]
-        tokens_c = self.ot_camera(self._columns(pseudo))
-        tokens_l = self.ot_lidar(self._columns(lidar))
+        tokens_c = self.ot_camera(pool_columns(pseudo, self.cfg.column_pool))
+        tokens_l = self.ot_lidar(pool_columns(lidar, self.cfg.column_pool))
         return {"descriptor": self.fusion(tokens_c, tokens_l), "depth": camera["depth"], "pseudo_range": pseudo,
                 "encoder_features": camera["encoder_features"]}
+
+    def training_loss(self, outputs: dict, batch: dict, positives: int, negatives: int,
+                      generator: torch.Generator | None = None) -> dict:
+        return einet_loss(self, outputs, batch, positives, negatives, generator)

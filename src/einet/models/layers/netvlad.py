@@ -1,17 +1,69 @@
-"""NetVLAD with an MLP and context gating (PointNetVLAD's "NetVLADLoupe", as OverlapTransformer, CVTNet and
-LCPR use it; facts in shared/reference/baselines.md §0). Written from that description, not copied.
+"""NetVLAD, in the two forms the baselines use (facts: shared/reference/baselines.md §0 and §6a). Written
+from those descriptions, not copied.
 
-Soft assignment by a linear map (not tied to the centroids), separately learned centroids, intra- and global
-L2 normalisation, a linear projection to `output_dim` and gating x * sigmoid(W x + b). Permutation-invariant
-over the N local features, which is what makes the range-image models yaw-invariant.
+- `NetVLAD` (Arandjelović et al., as Nanne's pytorch-NetVlad): L2-normalised local descriptors, soft
+  assignment by a 1x1 linear map (no bias, "v1"), residuals to learned centroids, intra- and global L2
+  normalisation -> K*D-d; `init_from_features` sets centroids and assignment from k-means (faiss), as the
+  original's cluster mode.
+- `NetVLADLoupe` (PointNetVLAD's, as OverlapTransformer, CVTNet and LCPR use it): assignment by a linear map
+  plus a bias or BatchNorm, separately learned centroids, the same normalised residuals, then a linear
+  projection to `output_dim` and context gating x * sigmoid(W x + b).
+Both are permutation-invariant over the N local features, which is what makes the range-image models
+yaw-invariant.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
+
+
+def vlad(x: torch.Tensor, assignment: torch.Tensor, centroids: torch.Tensor) -> torch.Tensor:
+    """(B, N, D) features, (B, N, K) soft assignment, (D, K) centroids -> (B, D*K) intra- and L2-normalised
+    sum over n of a_nk (x_n - c_k)."""
+    residuals = x.transpose(1, 2) @ assignment - assignment.sum(1, keepdim=True) * centroids  # (B, D, K)
+    return nn.functional.normalize(nn.functional.normalize(residuals, dim=1).flatten(1), dim=1)
+
+
+class NetVLAD(nn.Module):
+    def __init__(self, dim: int, clusters: int = 64):
+        super().__init__()
+        self.assign = nn.Linear(dim, clusters, bias=False)
+        self.centroids = nn.Parameter(torch.rand(dim, clusters))
+
+    @property
+    def output_dim(self) -> int:
+        return self.centroids.numel()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, N, D) local descriptors -> (B, D*K) unit-norm."""
+        x = nn.functional.normalize(x, dim=-1)
+        return vlad(x, torch.softmax(self.assign(x), dim=-1), self.centroids)
+
+    @torch.no_grad()
+    def init_from_features(self, features: np.ndarray, seed: int = 0, iterations: int = 100) -> None:
+        """k-means on (M, D) local descriptors (L2-normalised here), then the original's v1 initialisation:
+        centroids = the clusters, assignment weights = alpha * normalised clusters with
+        alpha = -log(0.01) / mean(top-1 minus top-2 dot product), so a descriptor's nearest cluster gets
+        about 100 times the weight of the next one."""
+        import faiss
+
+        x = np.ascontiguousarray(features, dtype=np.float32)
+        x /= np.linalg.norm(x, axis=1, keepdims=True).clip(min=1e-12)
+        k = self.centroids.shape[1]
+        if len(x) < k:
+            raise ValueError(f"NetVLAD k-means needs at least {k} descriptors, got {len(x)}")
+        kmeans = faiss.Kmeans(x.shape[1], k, niter=iterations, seed=seed, verbose=False)
+        kmeans.train(x)
+        centres = kmeans.centroids
+        unit = centres / np.linalg.norm(centres, axis=1, keepdims=True).clip(min=1e-12)
+        top2 = np.sort(x @ unit.T, axis=1)[:, -2:]
+        alpha = -math.log(0.01) / max(float(np.mean(top2[:, 1] - top2[:, 0])), 1e-6)
+        self.assign.weight.copy_(torch.from_numpy(alpha * unit))
+        self.centroids.copy_(torch.from_numpy(centres.T.copy()))
 
 
 class NetVLADLoupe(nn.Module):
@@ -34,10 +86,7 @@ class NetVLADLoupe(nn.Module):
             logits = self.assign_bn(logits.reshape(b * n, -1)).reshape(b, n, -1)
         else:
             logits = logits + self.cluster_biases
-        a = torch.softmax(logits, dim=-1)
-        vlad = x.transpose(1, 2) @ a - a.sum(1, keepdim=True) * self.centroids  # (B, D, K)
-        vlad = nn.functional.normalize(vlad, dim=1).reshape(b, -1)
-        vlad = nn.functional.normalize(vlad, dim=1) @ self.hidden
+        out = vlad(x, torch.softmax(logits, dim=-1), self.centroids[0]) @ self.hidden
         if self.gate is not None:
-            vlad = vlad * torch.sigmoid(self.gate(vlad))
-        return vlad
+            out = out * torch.sigmoid(self.gate(out))
+        return out

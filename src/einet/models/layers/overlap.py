@@ -16,6 +16,11 @@ from torch import nn
 _HAOMO_32 = [(2, 2, 16), (5, 1, 16), (3, 1, 32), (3, 1, 64), (3, 1, 64), (3, 1, 128), (3, 1, 128), (1, 2, 128)]
 
 
+def pool_columns(image: torch.Tensor, factor: int) -> torch.Tensor:
+    """Max-pool range-image columns by `factor` (the tiny presets): fewer tokens, yaw structure kept."""
+    return image if factor == 1 else nn.functional.max_pool2d(image, (1, factor))
+
+
 def height_collapse_layers(height: int, in_channels: int, width: int = 128) -> nn.Sequential:
     """(k, stride, out channels) convs that map `height` rows to exactly one row."""
     if height == 32:
@@ -38,14 +43,16 @@ def height_collapse_layers(height: int, in_channels: int, width: int = 128) -> n
 
 
 class OverlapModule(nn.Module):
-    """(B, C, H, W) range image -> (B, W, d_model) column tokens."""
+    """(B, C, H, W) range image -> (B, W, out_channels) column tokens (out_channels: d_model by default;
+    OverlapTransformer itself widens cat(conv, transformer) to 1024, CVTNet to 2 * d_model)."""
 
-    def __init__(self, height: int, in_channels: int, d_model: int = 256, heads: int = 4, feedforward: int = 1024):
+    def __init__(self, height: int, in_channels: int, d_model: int = 256, heads: int = 4, feedforward: int = 1024,
+                 out_channels: int | None = None):
         super().__init__()
         self.collapse = height_collapse_layers(height, in_channels)
         self.to_model = nn.Sequential(nn.Conv2d(128, d_model, 1), nn.ReLU(inplace=True))
         self.transformer = nn.TransformerEncoderLayer(d_model, heads, feedforward, dropout=0.0, batch_first=True)
-        self.merge = nn.Sequential(nn.Conv1d(2 * d_model, d_model, 1), nn.ReLU(inplace=True))
+        self.merge = nn.Sequential(nn.Conv1d(2 * d_model, out_channels or d_model, 1), nn.ReLU(inplace=True))
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         x = self.collapse(image)

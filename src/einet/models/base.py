@@ -1,0 +1,40 @@
+"""What every registered model declares, so that one loader, one training loop and one evaluation serve all.
+
+- `required_inputs`: the batch keys forward and the training loss read (shared/DESIGN.md §2 and
+  `einet.data.FrameLoader`): images, lidar_range, sparse_depth, calib, points, range_bev, occupancy;
+- `image_size`: (width, height) the camera images are resized to, or None for LiDAR-only models;
+- `descriptor_norm`: the L2 norm of every descriptor (1 for most; CVTNet's 768-d is three unit vectors,
+  √3), or None where the original leaves it free (AdaFusion);
+- `training_loss(outputs, batch, positives, negatives, generator)`: the model's own objective on a batch of
+  tuples [query, positives..., negatives...], a dict with "total";
+- `initialise(batches)`: data-dependent initialisation before training (NetVLAD's k-means), optional;
+- `original`: facts about the original code's model (descriptor size, parameters) for `einet model summary`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import torch
+from torch import nn
+
+
+class PlaceModel(nn.Module):
+    required_inputs: tuple[str, ...] = ()
+    descriptor_norm: float | None = 1.0
+    init_frames: int = 0  # frames `initialise` wants (0: no data-dependent initialisation)
+    original: dict = {}
+
+    @property
+    def image_size(self) -> tuple[int, int] | None:
+        cfg = getattr(self, "cfg", None)
+        if "images" not in self.required_inputs or cfg is None:
+            return None
+        return cfg.image_width, cfg.image_height
+
+    def training_loss(self, outputs: dict, batch: dict, positives: int, negatives: int,
+                      generator: torch.Generator | None = None) -> dict:
+        raise NotImplementedError(f"{type(self).__name__} has no training loss (a training-free descriptor)")
+
+    def initialise(self, batches: Iterable[dict]) -> None:
+        """Data-dependent initialisation from batches of training frames (no-op by default)."""
