@@ -32,7 +32,18 @@ def run_summary(args) -> int:
         raise EINetError(str(err)) from None
     rows = summarize(model)
     width = max(len(r[0]) for r in rows)
-    print(f"{args.name} ({args.preset or 'default'} preset)\n")
+    from ..models import has_presets
+
+    preset = args.preset or ("paper" if has_presets(args.name) else "no")
+    print(f"{args.name} ({preset} preset)\n")
+    out_dim = rows[-1][2].split("x")[-1]
+    norm = "free" if model.descriptor_norm is None else f"{model.descriptor_norm:.4g}"
+    original = getattr(model, "original", {})
+    line = f"descriptor: {out_dim}-d, L2 norm {norm}"
+    if original:
+        line += f"; original: {original.get('descriptor_dim', '?')}-d"
+        line += f" ({original['note']})" if "note" in original else ""
+    print(line + "\n")
     print(f"{'module':<{width}}  {'parameters':>12}  output")
     for name, n, shape in rows:
         print(f"{name:<{width}}  {n:>12,}  {shape}")

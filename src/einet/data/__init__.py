@@ -1,6 +1,6 @@
 """Batches for models: batch dicts with the keys of shared/DESIGN.md §2."""
 
 from .raw import frame_batch
-from .tuples import FrameLoader, training_tuples
+from .tuples import FrameLoader, check_same_data, training_tuples
 
-__all__ = ["frame_batch", "FrameLoader", "training_tuples"]
+__all__ = ["frame_batch", "FrameLoader", "check_same_data", "training_tuples"]

@@ -1,8 +1,10 @@
 """Batches for learned models from a NUSC-PR split and the preprocessing cache.
 
-`FrameLoader` turns sample tokens into batch dicts (shared/DESIGN.md §2): `images` (B, 6, 3, H, W)
-ImageNet-normalised at the working resolution, `lidar_range` (B, 5, 32, 1056) rendered range image,
-`sparse_depth` (B, 6, H, W), `calib` {"intrinsics", "cam_to_lidar", "lidar_to_ego"}, `pose` (B, 4, 4).
+`FrameLoader` turns sample tokens into batch dicts (shared/DESIGN.md §2) with the keys a model asks for:
+`images` (B, 6, 3, H, W) ImageNet-normalised at the model's size (the cache's working resolution by
+default), `lidar_range` (B, 5, 32, 1056) rendered range image, `sparse_depth` (B, 6, H, W), `calib`
+{"intrinsics", "cam_to_lidar", "lidar_to_ego"}, `pose` (B, 4, 4); from the LiDAR file: `points` (list of
+(N, 4)), `range_bev` (B, 10, 32, 1056) CVTNet's views, `occupancy` (B, 72, 72, 48) AdaFusion's voxels.
 `training_tuples` lists the split's (query, positives, negatives) in the order the losses expect.
 """
 
@@ -15,9 +17,17 @@ import torch
 from PIL import Image
 
 from ..benchmark.files import load_manifest, load_set
-from ..nuscenes import NuScenesReader, read_image
+from ..errors import EINetError
+from ..nuscenes import NuScenesReader, read_image, read_lidar
+from ..preprocess.baseline_inputs import cvtnet_inputs, occupancy_grid
 from ..preprocess.cache import load_record, rendered_from_record, sparse_to_dense
 from .images import normalise_images
+
+ALL_KEYS = ("images", "lidar_range", "sparse_depth", "calib", "pose", "points", "range_bev", "occupancy")
+DEFAULT_KEYS = ("images", "lidar_range", "sparse_depth", "calib", "pose")
+FROM_CACHE = {"lidar_range", "sparse_depth", "calib"}
+FROM_POINTS = {"points", "range_bev", "occupancy"}
+CACHE_SIZED = ("sparse_depth", "calib")  # inputs tied to the cache's working image resolution
 
 
 class FrameLoader:
@@ -29,28 +39,77 @@ class FrameLoader:
         self.height, self.width = manifest["config"]["image_height"], manifest["config"]["image_width"]
         self.frames = {f.sample_token: f for f in reader.frames()}
 
-    def _images(self, frame) -> torch.Tensor:
-        views = [np.asarray(Image.fromarray(read_image(self.reader.path(c))).resize((self.width, self.height),
-                                                                                    Image.BILINEAR))
+    def _images(self, frame, size: tuple[int, int]) -> torch.Tensor:
+        views = [np.asarray(Image.fromarray(read_image(self.reader.path(c))).resize(size, Image.BILINEAR))
                  for c in frame.cameras]
         return normalise_images(np.stack(views))
 
-    def batch(self, tokens: list[str]) -> dict:
-        images, ranges, depth, k, cam, ego, pose = [], [], [], [], [], [], []
-        for t in tokens:
-            frame = self.frames[t]
-            record = load_record(self.cache, t)
-            images.append(self._images(frame))
-            ranges.append(torch.from_numpy(rendered_from_record(record)))
-            depth.append(torch.from_numpy(sparse_to_dense(record, 6, self.height, self.width)))
-            k.append(torch.from_numpy(record["intrinsics"]))
-            cam.append(torch.from_numpy(record["cam_to_lidar"]))
-            ego.append(torch.from_numpy(frame.lidar.sensor_to_ego.astype(np.float32)))
-            pose.append(torch.from_numpy(frame.lidar.sensor_to_global.astype(np.float32)))
-        return {"images": torch.stack(images), "lidar_range": torch.stack(ranges), "sparse_depth": torch.stack(depth),
-                "calib": {"intrinsics": torch.stack(k), "cam_to_lidar": torch.stack(cam),
-                          "lidar_to_ego": torch.stack(ego)},
-                "pose": torch.stack(pose)}
+    def check_model(self, model, name: str) -> None:
+        """Refuse a model whose camera geometry needs another working resolution than the cache's."""
+        size = model.image_size
+        if any(k in model.required_inputs for k in CACHE_SIZED) and size != (self.width, self.height):
+            raise EINetError(f"{self.cache} holds {self.width}x{self.height} inputs, but {name} works at "
+                             f"{size[0]}x{size[1]}: run einet preprocess --image-size {size[0]}x{size[1]}")
+
+    def batch_for(self, model, tokens: list[str]) -> dict:
+        return self.batch(tokens, model.required_inputs, model.image_size)
+
+    def batch(self, tokens: list[str], keys=DEFAULT_KEYS, image_size: tuple[int, int] | None = None) -> dict:
+        """The batch keys asked for; images resized to `image_size` (width, height), by default the cache's."""
+        unknown = set(keys) - set(ALL_KEYS)
+        if unknown:
+            raise EINetError(f"unknown batch key(s) {sorted(unknown)}; known: {ALL_KEYS}")
+        return collate([self._frame_inputs(t, keys, image_size or (self.width, self.height)) for t in tokens])
+
+    def _frame_inputs(self, token: str, keys, size: tuple[int, int]) -> dict:
+        frame = self.frames[token]
+        record = load_record(self.cache, token) if set(keys) & FROM_CACHE else None
+        points = read_lidar(self.reader.path(frame.lidar)) if set(keys) & FROM_POINTS else None
+        make = {
+            "images": lambda: self._images(frame, size),
+            "lidar_range": lambda: torch.from_numpy(rendered_from_record(record)),
+            "sparse_depth": lambda: torch.from_numpy(sparse_to_dense(record, 6, self.height, self.width)),
+            "calib": lambda: {"intrinsics": torch.from_numpy(record["intrinsics"]),
+                              "cam_to_lidar": torch.from_numpy(record["cam_to_lidar"]),
+                              "lidar_to_ego": torch.from_numpy(frame.lidar.sensor_to_ego.astype(np.float32))},
+            "pose": lambda: torch.from_numpy(frame.lidar.sensor_to_global.astype(np.float32)),
+            "points": lambda: torch.from_numpy(points[:, :4]),
+            "range_bev": lambda: torch.from_numpy(cvtnet_inputs(points)),
+            "occupancy": lambda: torch.from_numpy(occupancy_grid(points)),
+        }
+        return {k: make[k]() for k in keys}
+
+
+def collate(frames: list[dict]) -> dict:
+    """Per-frame dicts -> one batch: tensors stacked, nested dicts likewise, `points` kept as a list."""
+    out = {}
+    for key, first in frames[0].items():
+        values = [f[key] for f in frames]
+        if key == "points":
+            out[key] = values
+        elif isinstance(first, dict):
+            out[key] = collate(values)
+        else:
+            out[key] = torch.stack(values)
+    return out
+
+
+def check_same_data(reader: NuScenesReader, split_dir: str | Path, cache: str | Path) -> None:
+    """Refuse a split and a cache (or either and the dataroot) made from different data, naming both sides."""
+    import msgspec
+
+    from ..benchmark.build import dataset_fingerprint
+
+    split_print = load_manifest(split_dir)["dataset_fingerprint"]
+    manifest = msgspec.json.decode((Path(cache) / "manifest.json").read_bytes())
+    cache_print = manifest.get("dataset_fingerprint")
+    if split_print != cache_print:
+        raise EINetError(f"split {split_dir} (data fingerprint {split_print}) and cache {cache} (fingerprint "
+                         f"{cache_print}, made from {manifest.get('dataroot')}) come from different data")
+    here = dataset_fingerprint(reader)
+    if split_print != here:
+        raise EINetError(f"split {split_dir} and cache {cache} (data fingerprint {split_print}) were not made "
+                         f"from {reader.dataroot}/{reader.version} (fingerprint {here})")
 
 
 def training_tuples(split_dir: str | Path, location: str | None = None) -> list[list[str]]:

@@ -14,8 +14,8 @@ import numpy as np
 
 from ..benchmark.evaluate import evaluate_split, markdown_table
 from ..benchmark.files import load_manifest, load_set
-from ..benchmark.metrics import retrieve
-from ..data import FrameLoader
+from ..benchmark.metrics import DEFAULT_NS, retrieve
+from ..data import FrameLoader, check_same_data
 from ..errors import EINetError
 from ..io import write_bytes, write_json
 from ..models import create_model
@@ -25,8 +25,33 @@ from ..train.checkpoint import latest_epoch, load_checkpoint
 from ..train.loop import describe
 
 
+def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out: str | Path,
+                   query_set: str = "test", ns=DEFAULT_NS, figure: bool = True, info: dict | None = None) -> dict:
+    """Descriptors of every location's database and queries -> OUT/results.json (with `info`), results.md,
+    descriptors.npz and (figure=True) retrievals.png."""
+    split, out = Path(split), Path(out)
+    manifest = load_manifest(split)
+    tokens = sorted({t for loc in manifest["config"]["locations"] for set_name in ("database", query_set)
+                     for t in load_set(split, loc, set_name).tokens})
+    vectors = describe(model, loader, tokens)
+    table = dict(zip(tokens, vectors))
+    result = evaluate_split(split, table, query_set, ns)
+    result.update(model=name, **(info or {}))
+    write_json(out / "results.json", result)
+    write_bytes(out / "results.md", (markdown_table(result) + "\n").encode())
+    buf = io.BytesIO()
+    np.savez(buf, tokens=np.array(tokens), descriptors=vectors.astype(np.float32))
+    write_bytes(out / "descriptors.npz", buf.getvalue())
+    if figure:
+        retrieval_figure(loader.reader, split, manifest["config"]["locations"][0], query_set, table,
+                         out / "retrievals.png")
+    return result
+
+
 def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, version: str, query_set: str = "test",
-                 epoch: int | None = None) -> dict:
+                 epoch: int | None = None, out: str | Path | None = None, ns=DEFAULT_NS,
+                 figure: bool = True) -> dict:
+    """A run's checkpoint (the latest by default) on a split; writes to OUT (default RUN/eval-<set>)."""
     run, split = Path(run), Path(split)
     info_path = run / "run.json"
     if not info_path.is_file():
@@ -38,22 +63,10 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
     model = create_model(meta["model"], preset=meta["preset"], **meta.get("overrides", {}))
     load_checkpoint(run, epoch, model, expect={"model": meta["model"], "preset": meta["preset"]})
     reader = NuScenesReader(dataroot, version)
-    loader = FrameLoader(reader, meta["cache"])
-    manifest = load_manifest(split)
-    tokens = sorted({t for loc in manifest["config"]["locations"] for name in ("database", query_set)
-                     for t in load_set(split, loc, name).tokens})
-    vectors = describe(model, loader, tokens)
-    table = dict(zip(tokens, vectors))
-    result = evaluate_split(split, table, query_set)
-    result.update(run=str(run), epoch=epoch, model=meta["model"], preset=meta["preset"])
-    out = run / f"eval-{query_set}"
-    write_json(out / "results.json", result)
-    write_bytes(out / "results.md", (markdown_table(result) + "\n").encode())
-    buf = io.BytesIO()
-    np.savez(buf, tokens=np.array(tokens), descriptors=vectors.astype(np.float32))
-    write_bytes(out / "descriptors.npz", buf.getvalue())
-    retrieval_figure(reader, split, manifest["config"]["locations"][0], query_set, table, out / "retrievals.png")
-    return result
+    check_same_data(reader, split, meta["cache"])
+    return evaluate_model(model, meta["model"], FrameLoader(reader, meta["cache"]), split,
+                          out or run / f"eval-{query_set}", query_set, ns, figure,
+                          info={"run": str(run), "epoch": epoch, "preset": meta["preset"]})
 
 
 def retrieval_figure(reader: NuScenesReader, split: Path, location: str, query_set: str, table: dict, out: Path,

@@ -18,6 +18,8 @@ class TrainConfig:
     seed: int = 0
     steps_per_epoch: int = 0  # 0: every training tuple once per epoch; >0: a fixed budget
     validate: bool = True
+    device: str = "auto"  # auto: the GPU when there is one
+    amp: bool = True  # bfloat16 autocast on GPUs (ignored on CPUs)
 
     def __post_init__(self):
         if self.epochs < 1 or self.lr <= 0 or self.lr_step < 1 or not 0 < self.lr_gamma <= 1:

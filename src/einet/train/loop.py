@@ -1,12 +1,15 @@
 """`einet train`: train a registered model on a NUSC-PR split from the preprocessing cache.
 
-One step is one tuple (query + positives + negatives: the paper's batch of 7). Randomness comes from
-generators seeded by (seed, epoch, step), so `--resume` continues exactly. Each epoch writes a checkpoint,
-appends to RUN/log.csv and, with validation, reports AR@N on the split's validation queries.
+One step is one tuple (query + positives + negatives: the paper's batch of 7); each model brings its own
+loss (`PlaceModel.training_loss`). Randomness comes from generators seeded by (seed, epoch, step), so
+`--resume` continues exactly. Each epoch writes a checkpoint, appends to RUN/log.csv and TensorBoard events
+(RUN/tensorboard) and, with validation, reports AR@N on the split's validation queries. Under torchrun
+the tuples are shared out over the processes (`distributed.py`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import time
 from pathlib import Path
@@ -17,23 +20,29 @@ from tqdm import tqdm
 
 from ..benchmark.files import load_manifest, load_set
 from ..benchmark.metrics import evaluate_descriptors
-from ..data import FrameLoader, training_tuples
+from ..data import FrameLoader, check_same_data, training_tuples
 from ..errors import EINetError
 from ..io import write_json
 from ..models import create_model
-from ..models.einet.loss import einet_loss
+from ..models.base import PlaceModel
 from ..nuscenes import NuScenesReader
 from .checkpoint import latest_epoch, load_checkpoint, save_checkpoint
 from .config import TrainConfig
+from .distributed import Distributed, to_device
 
 
-def describe(model, loader: FrameLoader, tokens: list[str], batch_size: int = 8) -> np.ndarray:
+def describe(model, loader: FrameLoader, tokens: list[str], batch_size: int = 8,
+             device: torch.device | None = None) -> np.ndarray:
+    """(len(tokens), D) float32 descriptors, in eval mode."""
+    device = device or next(iter(model.parameters()), torch.zeros(0)).device
+    was_training = model.training
     model.eval()
     out = []
     with torch.no_grad():
         for i in range(0, len(tokens), batch_size):
-            out.append(model(loader.batch(tokens[i:i + batch_size]))["descriptor"].numpy())
-    model.train()
+            batch = to_device(loader.batch_for(model, tokens[i:i + batch_size]), device)
+            out.append(model(batch)["descriptor"].float().cpu().numpy())
+    model.train(was_training)
     return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
 
 
@@ -53,17 +62,53 @@ def validate(model, loader: FrameLoader, split: Path) -> dict:
     return {f"val_ar@{n}": float(np.average([r[n] for r in results], weights=weights)) for n in results[0]}
 
 
+def trainable(model, name: str) -> None:
+    if type(model).training_loss is PlaceModel.training_loss:
+        raise EINetError(f"model {name!r} is training-free (no loss to train); evaluate it with einet evaluate")
+
+
+def initialise(model, loader: FrameLoader, split: Path, seed: int) -> None:
+    """Data-dependent initialisation (NetVLAD's k-means) from random database frames of the split."""
+    if not model.init_frames:
+        return
+    tokens = sorted({t for loc in load_manifest(split)["config"]["locations"]
+                     for t in load_set(split, loc, "database").tokens})
+    rng = np.random.default_rng([seed, 0])
+    picked = [tokens[i] for i in rng.choice(len(tokens), min(model.init_frames, len(tokens)), replace=False)]
+    model.initialise(loader.batch_for(model, picked[i:i + 8]) for i in range(0, len(picked), 8))
+
+
+def _append_csv(path: Path, row: dict) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(row))
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
+
+
 def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Path, run: str | Path,
           cfg: TrainConfig, resume: bool = False, progress: bool = True, **model_overrides) -> dict:
     run, split = Path(run), Path(split)
+    dist = Distributed.start(cfg.device)
     torch.manual_seed(cfg.seed)
+    name = f"{cfg.model}/{cfg.preset}"
     model = create_model(cfg.model, preset=cfg.preset, **model_overrides)
-    if not hasattr(model, "posenet"):
-        raise EINetError(f"model {cfg.model!r} has no training loss in einet train yet")
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step, gamma=cfg.lr_gamma)
+    trainable(model, cfg.model)
     meta = {"model": cfg.model, "preset": cfg.preset, "overrides": model_overrides, "train": cfg.to_dict(),
             "split": str(split), "cache": str(cache)}
+    reader = NuScenesReader(dataroot, version)
+    check_same_data(reader, split, cache)
+    loader = FrameLoader(reader, cache)
+    loader.check_model(model, name)
+    split_cfg = load_manifest(split)["config"]
+    positives, negatives = split_cfg["n_positives"], split_cfg["n_negatives"]
+    # Tuples short of positives or negatives (a sparse database) cannot form the fixed-size batch: skipped.
+    tuples = [t for t in training_tuples(split) if len(t) == 1 + positives + negatives]
+    if not tuples:
+        raise EINetError(f"{split}: no complete training tuples (1 + {positives} + {negatives} frames)")
+    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
+    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step, gamma=cfg.lr_gamma)
     start = 0
     if resume:
         last = latest_epoch(run)
@@ -74,47 +119,53 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
         start = last
     elif latest_epoch(run) is not None:
         raise EINetError(f"{run} already holds checkpoints; pass --resume or choose another --out")
-    loader = FrameLoader(NuScenesReader(dataroot, version), cache)
-    want = (model.cfg.image_width, model.cfg.image_height)
-    if (loader.width, loader.height) != want:
-        raise EINetError(f"{cache} holds {loader.width}x{loader.height} inputs, but {cfg.model}/{cfg.preset} works "
-                         f"at {want[0]}x{want[1]}: run einet preprocess --image-size {want[0]}x{want[1]}")
-    split_cfg = load_manifest(split)["config"]
-    positives, negatives = split_cfg["n_positives"], split_cfg["n_negatives"]
-    # Tuples short of positives or negatives (a sparse database) cannot form the fixed-size batch: skipped.
-    tuples = [t for t in training_tuples(split) if len(t) == 1 + positives + negatives]
-    if not tuples:
-        raise EINetError(f"{split}: no complete training tuples (1 + {positives} + {negatives} frames)")
+    else:
+        initialise(model, loader, split, cfg.seed)
+    net = dist.wrap(model)
+    amp = cfg.amp and dist.device.type == "cuda"
     steps = cfg.steps_per_epoch or len(tuples)
     log = run / "log.csv"
-    run.mkdir(parents=True, exist_ok=True)
-    write_json(run / "run.json", meta)
+    writer = None
+    if dist.main:
+        from torch.utils.tensorboard import SummaryWriter
+
+        run.mkdir(parents=True, exist_ok=True)
+        write_json(run / "run.json", meta)
+        writer = SummaryWriter(str(run / "tensorboard"))
     history = []
     for epoch in range(start + 1, cfg.epochs + 1):
         order = np.random.default_rng([cfg.seed, epoch]).permutation(len(tuples))
         total, t0 = 0.0, time.perf_counter()
-        bar = tqdm(range(steps), desc=f"epoch {epoch}/{cfg.epochs}", disable=not progress)
-        for step in bar:
-            tokens = tuples[order[step % len(order)]]
-            batch = loader.batch(tokens)
-            losses = einet_loss(model, model(batch), batch, positives, negatives,
-                                torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch * 10_007 + step))
+        mine = range(dist.rank, steps, dist.world)  # this process's share of the epoch's steps
+        bar = tqdm(mine, desc=f"{cfg.model} epoch {epoch}/{cfg.epochs}", disable=not (progress and dist.main))
+        for done, step in enumerate(bar, 1):
+            batch = to_device(loader.batch_for(model, tuples[order[step % len(order)]]), dist.device)
+            generator = torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch * 10_007 + step)
+            autocast = torch.autocast("cuda", dtype=torch.bfloat16) if amp else contextlib.nullcontext()
+            with autocast:
+                losses = model.training_loss(net(batch), batch, positives, negatives, generator)
             optimizer.zero_grad()
             losses["total"].backward()
             optimizer.step()
             total += losses["total"].item()
-            bar.set_postfix(loss=f"{total / (step + 1):.4f}")
+            bar.set_postfix(loss=f"{total / done:.4f}")
+            if writer is not None:
+                for key, value in losses.items():
+                    writer.add_scalar(f"train/{key}", value.item(), (epoch - 1) * steps + step)
         scheduler.step()
-        row = {"epoch": epoch, "loss": total / steps, "lr": optimizer.param_groups[0]["lr"],
+        row = {"epoch": epoch, "loss": total / max(1, len(mine)), "lr": optimizer.param_groups[0]["lr"],
                "seconds": round(time.perf_counter() - t0, 2)}
-        if cfg.validate:
-            row.update(validate(model, loader, split))
+        if dist.main:
+            if cfg.validate:
+                row.update(validate(model, loader, split))
+            for key, value in row.items():
+                if key != "epoch":
+                    writer.add_scalar(f"epoch/{key}", value, epoch)
+            writer.flush()
+            _append_csv(log, row)
+            save_checkpoint(run, epoch, epoch * steps, model, optimizer, scheduler, meta)
         history.append(row)
-        new = not log.exists()
-        with open(log, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(row))
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
-        save_checkpoint(run, epoch, epoch * steps, model, optimizer, scheduler, meta)
+        dist.barrier()
+    if writer is not None:
+        writer.close()
     return {"run": str(run), "epochs": history, "model": model}
