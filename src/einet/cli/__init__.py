@@ -7,10 +7,10 @@ import sys
 
 from .. import __version__
 from ..errors import EINetError
-from . import benchmark, evaluate, info, model, preprocess, show, synth, train
+from . import benchmark, demo, evaluate, experiments, info, model, preprocess, show, synth, train
 
 # Each module exposes `register(subparsers)`, which adds its subcommand and sets `func`.
-COMMANDS = (synth, info, show, benchmark, preprocess, model, train, evaluate)
+COMMANDS = (demo, synth, info, show, benchmark, preprocess, model, train, evaluate, experiments)
 
 
 def build_parser() -> argparse.ArgumentParser:

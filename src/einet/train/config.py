@@ -18,6 +18,7 @@ class TrainConfig:
     seed: int = 0
     steps_per_epoch: int = 0  # 0: every training tuple once per epoch; >0: a fixed budget
     validate: bool = True
+    locations: tuple[str, ...] = ()  # train and validate on these locations of the split (default: all)
     device: str = "auto"  # auto: the GPU when there is one
     amp: bool = True  # bfloat16 autocast on GPUs (ignored on CPUs)
 

@@ -46,10 +46,10 @@ def describe(model, loader: FrameLoader, tokens: list[str], batch_size: int = 8,
     return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
 
 
-def validate(model, loader: FrameLoader, split: Path) -> dict:
-    """AR@N on the validation queries of every location of the split (micro-averaged)."""
+def validate(model, loader: FrameLoader, split: Path, locations=()) -> dict:
+    """AR@N on the validation queries of the split's locations (all by default; micro-averaged)."""
     results, weights = [], []
-    for location in load_manifest(split)["config"]["locations"]:
+    for location in locations or load_manifest(split)["config"]["locations"]:
         val, db = load_set(split, location, "val"), load_set(split, location, "database")
         if len(val) == 0 or len(db) == 0:
             continue
@@ -104,7 +104,11 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     split_cfg = load_manifest(split)["config"]
     positives, negatives = split_cfg["n_positives"], split_cfg["n_negatives"]
     # Tuples short of positives or negatives (a sparse database) cannot form the fixed-size batch: skipped.
-    tuples = [t for t in training_tuples(split) if len(t) == 1 + positives + negatives]
+    unknown = sorted(set(cfg.locations) - set(split_cfg["locations"]))
+    if unknown:
+        raise EINetError(f"{split}: no location(s) {unknown}; the split has {split_cfg['locations']}")
+    tuples = [t for loc in cfg.locations or split_cfg["locations"] for t in training_tuples(split, loc)
+              if len(t) == 1 + positives + negatives]
     if not tuples:
         raise EINetError(f"{split}: no complete training tuples (1 + {positives} + {negatives} frames)")
     optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
@@ -157,7 +161,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
                "seconds": round(time.perf_counter() - t0, 2)}
         if dist.main:
             if cfg.validate:
-                row.update(validate(model, loader, split))
+                row.update(validate(model, loader, split, cfg.locations))
             for key, value in row.items():
                 if key != "epoch":
                     writer.add_scalar(f"epoch/{key}", value, epoch)

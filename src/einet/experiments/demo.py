@@ -1,0 +1,30 @@
+"""`einet demo`: the whole pipeline on the synthetic `small` world in about a quarter of an hour on a CPU.
+
+Generates the world (reused when it exists), builds NUSC-PR, preprocesses, trains OverlapTransformer,
+LCPR and EINet (tiny presets) for a fixed budget, scores them with EINet's untrained initialisation and
+the training-free descriptors as a floor, and prints a Table I-style table. A second run reuses the world,
+the splits, the cache and the finished runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..synth import generate
+from .config import ExperimentConfig
+from .report import run_experiments
+
+# Budgets fit the 20-minute target on two CPU cores (world generation included): a step of OT costs ~0.1 s,
+# of tiny LCPR or EINet ~1.5-2 s. Higher learning rates than the paper's 1e-5: a few hundred steps, not 20 epochs.
+DEMO = ExperimentConfig(
+    preset="tiny", protocol="paper", tables=("I",), table1=("ot", "lcpr", "einet"), untrained=("einet",),
+    epochs=1, lr=1e-4, lr_step=100,
+    budgets={"ot": {"epochs": 4}, "lcpr": {"epochs": 1}, "einet": {"epochs": 1}})
+
+
+def run_demo(out: str | Path = "data/demo", workers: int = 2, progress: bool = True,
+             cfg: ExperimentConfig = DEMO, world_preset: str = "small", **world_overrides) -> dict:
+    out = Path(out)
+    world = out / "world"
+    generate(world, world_preset, seed=0, workers=workers, progress=progress, **world_overrides)
+    return run_experiments(world, "v1.0-trainval", out / "report", cfg, progress)

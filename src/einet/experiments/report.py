@@ -1,0 +1,141 @@
+"""`einet experiments`: the paper's experiments on any dataroot, as one report folder.
+
+Table I (every method, supervised, trained and tested on the training location), Fig. 3 (the fusion
+methods trained self-supervised: AR@x curve), Table II (EINet and its ablations), Table III (trained on the
+training location, tested on the others), Table IV (EINet's runtime per module). Each table is written as
+Markdown and CSV and states its protocol and settings; REPORT/report.md holds them all.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+
+import torch
+
+from ..io import write_bytes, write_json
+from ..models import create_model
+from ..models.summary import example_batch
+from ..nuscenes.schema import LOCATION_ABBR
+from ..report.runtime import PAPER_MS, module_times
+from ..train.distributed import to_device
+from .config import MODALITY, ExperimentConfig
+from .runs import model_scores, run_scores, trained_run
+from .tables import cell, curve_figure, recall, write_table
+from .workspace import Workspace, prepare
+
+NS = (1, 5, 10, 20)
+
+
+def _setting(cfg: ExperimentConfig, scheme: str) -> str:
+    budget = (f"{cfg.epochs} epochs" + (f" x {cfg.steps_per_epoch} steps" if cfg.steps_per_epoch else "")
+              + f", lr {cfg.lr:g}")
+    extra = "; per-model budgets " + ", ".join(f"{m}: {b}" for m, b in cfg.budgets.items()) if cfg.budgets else ""
+    return (f"NUSC-PR {scheme}, {cfg.protocol} protocol, trained on {cfg.train_location}; preset {cfg.preset}; "
+            f"{budget}{extra}; seed {cfg.seed}")
+
+
+def _recall_rows(results: dict[str, dict], location: str, ns=NS) -> list[list[str]]:
+    return [[name, MODALITY.get(name.split(" ")[0], "?")] + [cell(recall(r, location, n)) for n in ns]
+            for name, r in results.items()]
+
+
+def table1(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, dict]:
+    loc = cfg.train_location
+    results = {}
+    for model in cfg.table1:
+        run = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
+        results[model] = run_scores(ws, run, ws.supervised, NS)
+    for model in cfg.untrained:
+        results[f"{model} (untrained)"] = model_scores(ws, cfg, model, ws.supervised, NS, True)
+    floor = {m: model_scores(ws, cfg, m, ws.supervised, NS) for m in cfg.floor}
+    rows = _recall_rows(results, loc)
+    if floor:
+        rows += [["*training-free floor*", "", "", "", "", ""]] + _recall_rows(floor, loc)
+    queries = next(iter({**results, **floor}.values()))["locations"][loc]
+    notes = [_setting(cfg, "supervised"),
+             f"{queries['queries']} test queries ({queries['queries_without_ground_truth']} without ground truth, "
+             f"counted as failures), database {queries['database']}"]
+    md = write_table(ws.root, "table1", f"Table I: supervised place recognition on {loc} (AR@N, %)",
+                     ["Method", "Modality"] + [f"AR@{n}" for n in NS], rows, notes)
+    return md, {**results, **floor}
+
+
+def figure3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, dict]:
+    ns = tuple(range(1, cfg.curve_max_n + 1))
+    loc = cfg.train_location
+    curves, results = {}, {}
+    for model in cfg.fig3:
+        run = trained_run(ws, cfg, model, "self-supervised", ws.self_supervised, progress)
+        results[model] = run_scores(ws, run, ws.self_supervised, ns)
+        curves[model] = [recall(results[model], loc, n) for n in ns]
+    title = f"Fig. 3: self-supervised, {loc}, {cfg.protocol} protocol, preset {cfg.preset}"
+    curve_figure(curves, title, ws.root / "fig3.png")
+    rows = [[m] + [cell(v) for v in c] for m, c in curves.items()]
+    md = write_table(ws.root, "fig3", "Fig. 3: AR@x of the fusion methods, self-supervised (%)",
+                     ["Method"] + [f"AR@{n}" for n in ns], rows, [_setting(cfg, "self-supervised"),
+                                                                  "curve: fig3.png"])
+    return md + "\n![Fig. 3](fig3.png)\n", results
+
+
+def table2(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, dict]:
+    results = {}
+    for model in cfg.table2:
+        run = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
+        results[model] = run_scores(ws, run, ws.supervised, NS)
+    notes = [_setting(cfg, "supervised"), "einet_rl: no depth supervision (lambda_d = 0); einet_rc: no "
+             "appearance rendering (the LiDAR branch reads the range only)"]
+    md = write_table(ws.root, "table2", f"Table II: ablation on {cfg.train_location} (AR@N, %)",
+                     ["Method", "Modality"] + [f"AR@{n}" for n in NS], _recall_rows(results, cfg.train_location),
+                     notes)
+    return md, results
+
+
+def table3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, dict]:
+    others = [loc for loc in ws.locations if loc != cfg.train_location]
+    results = {}
+    for model in cfg.table3:
+        run = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
+        results[model] = run_scores(ws, run, ws.supervised, NS)
+    header = ["Method"] + [f"{LOCATION_ABBR[loc].upper()} AR@{n}" for loc in others for n in (1, 5)]
+    rows = [[m] + [cell(recall(r, loc, n)) for loc in others for n in (1, 5)] for m, r in results.items()]
+    notes = [_setting(cfg, "supervised") + "; tested on each other location's test queries against its own "
+             "database, without retraining"]
+    if not others:
+        notes.append(f"this dataroot has no location besides {cfg.train_location}: nothing to generalise to")
+    md = write_table(ws.root, "table3", f"Table III: trained on {cfg.train_location}, tested elsewhere (%)",
+                     header, rows, notes)
+    return md, results
+
+
+def table4(ws: Workspace, cfg: ExperimentConfig) -> tuple[str, dict]:
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    model = create_model("einet", preset=cfg.preset).eval().to(device)
+    times = module_times(model, to_device(example_batch(model), device), repeat=3)
+    rows = [[name, f"{ms:.1f}", f"{PAPER_MS[name]:.2f}"] for name, ms in times.items()]
+    where = torch.cuda.get_device_name(device) if device.type == "cuda" else (platform.processor() or "CPU")
+    notes = [f"preset {cfg.preset}, batch 1, fp32, median of 3 runs after a warm-up, {where}, "
+             f"{torch.get_num_threads()} torch threads", "paper: one NVIDIA A100"]
+    md = write_table(ws.root, "table4", "Table IV: EINet runtime per module (ms per frame)",
+                     ["Module", f"ours ({device.type})", "paper (A100)"], rows, notes)
+    return md, times
+
+
+def run_experiments(dataroot: str | Path, version: str, out: str | Path, cfg: ExperimentConfig,
+                    progress: bool = True) -> dict:
+    started = time.perf_counter()
+    ws = prepare(dataroot, version, out, cfg, progress)
+    sections, results = [], {}
+    steps = {"I": lambda: table1(ws, cfg, progress), "fig3": lambda: figure3(ws, cfg, progress),
+             "II": lambda: table2(ws, cfg, progress), "III": lambda: table3(ws, cfg, progress),
+             "IV": lambda: table4(ws, cfg)}
+    for name in cfg.tables:
+        md, results[name] = steps[name]()
+        sections.append(md)
+    header = (f"# EINet experiments\n\nDataroot {ws.dataroot} ({version}), locations {', '.join(ws.locations)}; "
+              f"{time.perf_counter() - started:.0f} s.\n\n")
+    write_bytes(ws.root / "report.md", (header + "\n".join(sections)).encode())
+    write_json(ws.root / "report.json", {"config": cfg.to_dict(), "dataroot": ws.dataroot, "version": version,
+                                         "results": results})
+    return {"root": str(ws.root), "markdown": "\n".join(sections), "results": results}

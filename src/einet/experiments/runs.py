@@ -1,0 +1,82 @@
+"""Train (or find) the runs an experiment needs and score them, reusing whatever is already on disk.
+
+    REPORT/runs/<scheme>/<model>/           an `einet train` run (resumed when it has fewer epochs)
+    REPORT/runs/<scheme>/<model>/eval-<split>   its scores on one split (named by the split's folder)
+    REPORT/scores/<split>/<model>/              scores of training-free and untrained models
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import msgspec
+import torch
+
+from ..data import FrameLoader
+from ..errors import EINetError
+from ..evaluate.run import evaluate_model, evaluate_run
+from ..models import create_model, has_presets
+from ..nuscenes import NuScenesReader
+from ..train.checkpoint import latest_epoch
+from ..train.config import TrainConfig
+from ..train.loop import initialise, train
+from .config import ExperimentConfig
+from .workspace import Workspace
+
+
+def train_config(cfg: ExperimentConfig, model: str) -> TrainConfig:
+    b = cfg.budget(model)
+    return TrainConfig(model=model, preset=cfg.preset, epochs=b["epochs"], lr=b["lr"], lr_step=cfg.lr_step,
+                       lr_gamma=cfg.lr_gamma, seed=cfg.seed, steps_per_epoch=b["steps_per_epoch"],
+                       validate=cfg.validate, locations=(cfg.train_location,))
+
+
+def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, split: Path,
+                progress: bool = True) -> Path:
+    run = ws.root / "runs" / scheme / model
+    tc = train_config(cfg, model)
+    last = latest_epoch(run)
+    if last is not None:
+        stored = msgspec.json.decode((run / "run.json").read_bytes())["train"]
+        wanted = msgspec.json.decode(msgspec.json.encode(tc.to_dict()))
+        if {k: v for k, v in stored.items() if k != "epochs"} != {k: v for k, v in wanted.items() if k != "epochs"}:
+            raise EINetError(f"{run} was trained with other settings ({stored}); delete it or use another --out")
+        if last >= tc.epochs:
+            return run
+    train(ws.dataroot, ws.version, split, ws.cache, run, tc, resume=last is not None, progress=progress)
+    return run
+
+
+def run_scores(ws: Workspace, run: Path, split: Path, ns, query_set: str = "test") -> dict:
+    out = run / f"eval-{split.name}-{query_set}"
+    epoch = latest_epoch(run)
+    found = out / "results.json"
+    if found.is_file():
+        old = msgspec.json.decode(found.read_bytes())
+        if old.get("epoch") == epoch and old.get("split") == str(split) and len(old_ns(old)) == len(ns):
+            return old
+    return evaluate_run(run, split, ws.dataroot, ws.version, query_set, out=out, ns=ns, figure=False)
+
+
+def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, ns, untrained: bool = False,
+                 query_set: str = "test") -> dict:
+    """A training-free model, or a learned one at its initialisation (as training would start it)."""
+    name = f"{model} (untrained)" if untrained else model
+    out = ws.root / "scores" / f"{split.name}-{query_set}" / (f"{model}-untrained" if untrained else model)
+    found = out / "results.json"
+    if found.is_file():
+        old = msgspec.json.decode(found.read_bytes())
+        if old.get("split") == str(split) and len(old_ns(old)) == len(ns):
+            return old
+    torch.manual_seed(cfg.seed)
+    net = create_model(model, preset=cfg.preset) if has_presets(model) else create_model(model)
+    loader = FrameLoader(NuScenesReader(ws.dataroot, ws.version), ws.cache)
+    if untrained:
+        loader.check_model(net, model)
+        initialise(net, loader, split, cfg.seed)
+    return evaluate_model(net, name, loader, split, out, query_set, ns, figure=False)
+
+
+def old_ns(result: dict) -> list:
+    first = next(iter(result["locations"].values()), {})
+    return list(first.get("recall_at", {}))

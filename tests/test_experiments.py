@@ -1,0 +1,78 @@
+"""`einet experiments` and `einet demo` on the tiny world with one-step budgets: every table is written with
+the paper's rows and columns, and a second run reuses what the first one made. The fast test puts the
+quickest model (OT) in every table; the slow ones run the real method lists."""
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from einet.cli import main
+from einet.errors import EINetError
+from einet.experiments import ExperimentConfig, run_experiments
+from einet.experiments.demo import DEMO, run_demo
+
+ONE_STEP = dict(preset="tiny", epochs=1, steps_per_epoch=1, lr=1e-4)
+
+
+def test_every_table_is_written(tiny_world, tmp_path):
+    cfg = ExperimentConfig(**ONE_STEP, table1=("ot", "cvtnet"), fig3=("ot",), table2=("ot",), table3=("ot",),
+                           floor=("scan_context_lidar",))
+    result = run_experiments(tiny_world, "v1.0-trainval", tmp_path / "report", cfg, progress=False)
+    root = tmp_path / "report"
+    for name in ("table1", "fig3", "table2", "table3", "table4"):
+        assert (root / f"{name}.md").is_file() and (root / f"{name}.csv").is_file()
+    assert (root / "fig3.png").stat().st_size > 1000
+    table1 = (root / "table1.csv").read_text().splitlines()
+    assert table1[0] == "Method,Modality,AR@1,AR@5,AR@10,AR@20"
+    assert [r.split(",")[0] for r in table1[1:]] == ["ot", "cvtnet", "*training-free floor*", "scan_context_lidar"]
+    assert "paper protocol" in (root / "table1.md").read_text()
+    fig3 = (root / "fig3.csv").read_text().splitlines()
+    assert fig3[0].split(",")[1:] == [f"AR@{n}" for n in range(1, 26)]
+    values = [float(v) for v in fig3[1].split(",")[1:]]
+    assert values == sorted(values)  # AR@x can only grow with x
+    assert "no location besides boston-seaport" in (root / "table3.md").read_text()
+    table4 = (root / "table4.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in table4[1:]][-1] == "total"
+    report = json.loads((root / "report.json").read_text())
+    assert set(report["results"]) == {"I", "fig3", "II", "III", "IV"}
+    assert "Table I" in result["markdown"] and "Table IV" in result["markdown"]
+
+    # A second run reuses the splits, the cache and the runs: no new checkpoint, the same numbers.
+    run = root / "runs" / "supervised" / "ot" / "checkpoints" / "epoch_001.safetensors"
+    stamp = run.stat().st_mtime_ns
+    again = run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
+    assert run.stat().st_mtime_ns == stamp
+    assert again["results"]["I"]["ot"]["locations"] == result["results"]["I"]["ot"]["locations"]
+    # Changed settings for an existing run are refused instead of silently mixing them.
+    with pytest.raises(EINetError, match="trained with other settings"):
+        run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), lr=1e-3), progress=False)
+
+
+@pytest.mark.slow
+def test_paper_method_lists(tiny_world, tmp_path):
+    cfg = ExperimentConfig(**ONE_STEP, tables=("I", "fig3", "II"))
+    run_experiments(tiny_world, "v1.0-trainval", tmp_path, cfg, progress=False)
+    rows = [line.split(",")[0] for line in (tmp_path / "table1.csv").read_text().splitlines()[1:]]
+    assert rows[:7] == ["netvlad", "mrnetvlad", "ot", "cvtnet", "adafusion", "lcpr", "einet"]
+    assert [r.split(",")[0] for r in (tmp_path / "table2.csv").read_text().splitlines()[1:]] == list(cfg.table2)
+    assert [r.split(",")[0] for r in (tmp_path / "fig3.csv").read_text().splitlines()[1:]] == list(cfg.fig3)
+
+
+@pytest.mark.slow
+def test_demo_pipeline_and_its_reuse(tmp_path, capsys):
+    cfg = replace(DEMO, steps_per_epoch=1, budgets={})
+    first = run_demo(tmp_path / "demo", workers=2, progress=False, cfg=cfg, world_preset="tiny")
+    rows = [line.split(",")[0] for line in (tmp_path / "demo" / "report" / "table1.csv").read_text().splitlines()]
+    assert rows[1:5] == ["ot", "lcpr", "einet", "einet (untrained)"]
+    assert {"scan_context_lidar", "colour_layout_camera", "handcrafted_fusion"} <= set(rows)
+    second = run_demo(tmp_path / "demo", workers=2, progress=False, cfg=cfg, world_preset="tiny")
+    assert second["results"]["I"]["einet"]["locations"] == first["results"]["I"]["einet"]["locations"]
+
+
+def test_experiments_cli_help_and_bad_table(capsys):
+    with pytest.raises(SystemExit):
+        main(["experiments", "--help"])
+    assert "Table I" in capsys.readouterr().out
+    assert main(["experiments", "--dataroot", "x", "--out", "y", "--tables", "I,V"]) == 2
+    assert "unknown table(s) ['V']" in capsys.readouterr().err
