@@ -18,17 +18,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
-# Until `einet demo` exists: the most complete pipeline so far (world, NUSC-PR, cache, training-free baselines).
+# The main job: world, NUSC-PR, cache, training of OT / LCPR / EINet, Table I-style table (data/demo).
 demo: $(STAMP)
-	$(BIN)/einet synth --out data/synth-small --preset small
-	$(BIN)/einet info --dataroot data/synth-small --version v1.0-trainval
-	$(BIN)/einet benchmark build --dataroot data/synth-small --version v1.0-trainval --protocol strict \
-		--out data/nusc-pr-strict
-	$(BIN)/einet benchmark stats --split data/nusc-pr-strict --png data/nusc-pr-strict.png
-	$(BIN)/einet preprocess --dataroot data/synth-small --version v1.0-trainval --split data/nusc-pr-strict \
-		--out data/cache-strict
-	$(BIN)/einet show --dataroot data/synth-small --version v1.0-trainval --token '#1700' --out data/frame.png
-	$(BIN)/python benchmarks/world_difficulty.py --dataroot data/synth-small
+	$(BIN)/einet demo --out data/demo
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -42,14 +42,15 @@ def _stack(table: dict[str, np.ndarray], tokens: list[str], what: str, source) -
 
 
 def evaluate_split(split_dir: str | Path, descriptors: dict[str, np.ndarray] | str | Path,
-                   query_set: str = "test", ns=DEFAULT_NS, source=None) -> dict:
-    """Per-location metrics of one query set; `descriptors` is a token -> vector mapping or an .npz path."""
+                   query_set: str = "test", ns=DEFAULT_NS, source=None, locations=None) -> dict:
+    """Per-location metrics of one query set (of `locations`, by default every location of the split);
+    `descriptors` is a token -> vector mapping or an .npz path."""
     manifest = load_manifest(split_dir)
     if not isinstance(descriptors, dict):
         source = source or descriptors
         descriptors = load_descriptors(descriptors)
     results = {}
-    for location in manifest["config"]["locations"]:
+    for location in locations or manifest["config"]["locations"]:
         db = load_set(split_dir, location, "database")
         queries = load_set(split_dir, location, query_set)
         if len(queries) == 0:

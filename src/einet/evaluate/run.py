@@ -26,16 +26,17 @@ from ..train.loop import describe
 
 
 def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out: str | Path,
-                   query_set: str = "test", ns=DEFAULT_NS, figure: bool = True, info: dict | None = None) -> dict:
-    """Descriptors of every location's database and queries -> OUT/results.json (with `info`), results.md,
-    descriptors.npz and (figure=True) retrievals.png."""
+                   query_set: str = "test", ns=DEFAULT_NS, figure: bool = True, info: dict | None = None,
+                   locations=None) -> dict:
+    """Descriptors of the database and queries of `locations` (default: all of the split's) ->
+    OUT/results.json (with `info`), results.md, descriptors.npz and (figure=True) retrievals.png."""
     split, out = Path(split), Path(out)
-    manifest = load_manifest(split)
-    tokens = sorted({t for loc in manifest["config"]["locations"] for set_name in ("database", query_set)
+    locations = list(locations or load_manifest(split)["config"]["locations"])
+    tokens = sorted({t for loc in locations for set_name in ("database", query_set)
                      for t in load_set(split, loc, set_name).tokens})
     vectors = describe(model, loader, tokens)
     table = dict(zip(tokens, vectors))
-    result = evaluate_split(split, table, query_set, ns)
+    result = evaluate_split(split, table, query_set, ns, locations=locations)
     result.update(model=name, **(info or {}))
     write_json(out / "results.json", result)
     write_bytes(out / "results.md", (markdown_table(result) + "\n").encode())
@@ -43,14 +44,13 @@ def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out
     np.savez(buf, tokens=np.array(tokens), descriptors=vectors.astype(np.float32))
     write_bytes(out / "descriptors.npz", buf.getvalue())
     if figure:
-        retrieval_figure(loader.reader, split, manifest["config"]["locations"][0], query_set, table,
-                         out / "retrievals.png")
+        retrieval_figure(loader.reader, split, locations[0], query_set, table, out / "retrievals.png")
     return result
 
 
 def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, version: str, query_set: str = "test",
                  epoch: int | None = None, out: str | Path | None = None, ns=DEFAULT_NS,
-                 figure: bool = True) -> dict:
+                 figure: bool = True, locations=None) -> dict:
     """A run's checkpoint (the latest by default) on a split; writes to OUT (default RUN/eval-<set>)."""
     run, split = Path(run), Path(split)
     info_path = run / "run.json"
@@ -66,7 +66,7 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
     check_same_data(reader, split, meta["cache"])
     return evaluate_model(model, meta["model"], FrameLoader(reader, meta["cache"]), split,
                           out or run / f"eval-{query_set}", query_set, ns, figure,
-                          info={"run": str(run), "epoch": epoch, "preset": meta["preset"]})
+                          info={"run": str(run), "epoch": epoch, "preset": meta["preset"]}, locations=locations)
 
 
 def retrieval_figure(reader: NuScenesReader, split: Path, location: str, query_set: str, table: dict, out: Path,

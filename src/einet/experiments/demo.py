@@ -14,12 +14,13 @@ from ..synth import generate
 from .config import ExperimentConfig
 from .report import run_experiments
 
-# Budgets fit the 20-minute target on two CPU cores (world generation included): a step of OT costs ~0.1 s,
-# of tiny LCPR or EINet ~1.5-2 s. Higher learning rates than the paper's 1e-5: a few hundred steps, not 20 epochs.
+# The strict protocol: under the paper's, a test query's own drive sits in the database and every method,
+# even the training-free ones, is near 100 % on the synthetic world. Budgets fit the 20-minute target on two
+# CPU cores, world generation included: one epoch (every training tuple once) costs ~10 s for OT, ~2.5-3
+# min for tiny LCPR or EINet. A higher learning rate than the paper's 1e-5: one epoch, not 20.
 DEMO = ExperimentConfig(
-    preset="tiny", protocol="paper", tables=("I",), table1=("ot", "lcpr", "einet"), untrained=("einet",),
-    epochs=1, lr=1e-4, lr_step=100,
-    budgets={"ot": {"epochs": 4}, "lcpr": {"epochs": 1}, "einet": {"epochs": 1}})
+    preset="tiny", protocol="strict", tables=("I",), table1=("ot", "lcpr", "einet"), untrained=("einet",),
+    epochs=1, lr=1e-4, lr_step=100, budgets={"ot": {"epochs": 4}})
 
 
 def run_demo(out: str | Path = "data/demo", workers: int = 2, progress: bool = True,

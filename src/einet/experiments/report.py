@@ -45,11 +45,11 @@ def table1(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
     loc = cfg.train_location
     results = {}
     for model in cfg.table1:
-        run = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
-        results[model] = run_scores(ws, run, ws.supervised, NS)
+        trained = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
+        results[model] = run_scores(ws, trained, ws.supervised, NS, [loc])
     for model in cfg.untrained:
-        results[f"{model} (untrained)"] = model_scores(ws, cfg, model, ws.supervised, NS, True)
-    floor = {m: model_scores(ws, cfg, m, ws.supervised, NS) for m in cfg.floor}
+        results[f"{model} (untrained)"] = model_scores(ws, cfg, model, ws.supervised, NS, [loc], True)
+    floor = {m: model_scores(ws, cfg, m, ws.supervised, NS, [loc]) for m in cfg.floor}
     rows = _recall_rows(results, loc)
     if floor:
         rows += [["*training-free floor*", "", "", "", "", ""]] + _recall_rows(floor, loc)
@@ -67,8 +67,8 @@ def figure3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, 
     loc = cfg.train_location
     curves, results = {}, {}
     for model in cfg.fig3:
-        run = trained_run(ws, cfg, model, "self-supervised", ws.self_supervised, progress)
-        results[model] = run_scores(ws, run, ws.self_supervised, ns)
+        trained = trained_run(ws, cfg, model, "self-supervised", ws.self_supervised, progress)
+        results[model] = run_scores(ws, trained, ws.self_supervised, ns, [loc])
         curves[model] = [recall(results[model], loc, n) for n in ns]
     title = f"Fig. 3: self-supervised, {loc}, {cfg.protocol} protocol, preset {cfg.preset}"
     curve_figure(curves, title, ws.root / "fig3.png")
@@ -82,8 +82,8 @@ def figure3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, 
 def table2(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, dict]:
     results = {}
     for model in cfg.table2:
-        run = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
-        results[model] = run_scores(ws, run, ws.supervised, NS)
+        trained = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
+        results[model] = run_scores(ws, trained, ws.supervised, NS, [cfg.train_location])
     notes = [_setting(cfg, "supervised"), "einet_rl: no depth supervision (lambda_d = 0); einet_rc: no "
              "appearance rendering (the LiDAR branch reads the range only)"]
     md = write_table(ws.root, "table2", f"Table II: ablation on {cfg.train_location} (AR@N, %)",
@@ -95,9 +95,9 @@ def table2(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
 def table3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, dict]:
     others = [loc for loc in ws.locations if loc != cfg.train_location]
     results = {}
-    for model in cfg.table3:
-        run = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
-        results[model] = run_scores(ws, run, ws.supervised, NS)
+    for model in cfg.table3 if others else ():
+        trained = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
+        results[model] = run_scores(ws, trained, ws.supervised, NS, others)
     header = ["Method"] + [f"{LOCATION_ABBR[loc].upper()} AR@{n}" for loc in others for n in (1, 5)]
     rows = [[m] + [cell(recall(r, loc, n)) for loc in others for n in (1, 5)] for m, r in results.items()]
     notes = [_setting(cfg, "supervised") + "; tested on each other location's test queries against its own "

@@ -1,8 +1,8 @@
 """Train (or find) the runs an experiment needs and score them, reusing whatever is already on disk.
 
     REPORT/runs/<scheme>/<model>/           an `einet train` run (resumed when it has fewer epochs)
-    REPORT/runs/<scheme>/<model>/eval-<split>   its scores on one split (named by the split's folder)
-    REPORT/scores/<split>/<model>/              scores of training-free and untrained models
+    REPORT/runs/<scheme>/<model>/eval-<tag>   its scores on one split, query set and set of locations
+    REPORT/scores/<tag>/<model>/              scores of training-free and untrained models
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from ..errors import EINetError
 from ..evaluate.run import evaluate_model, evaluate_run
 from ..models import create_model, has_presets
 from ..nuscenes import NuScenesReader
+from ..nuscenes.schema import LOCATION_ABBR
 from ..train.checkpoint import latest_epoch
 from ..train.config import TrainConfig
 from ..train.loop import initialise, train
@@ -32,7 +33,8 @@ def train_config(cfg: ExperimentConfig, model: str) -> TrainConfig:
 
 
 def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, split: Path,
-                progress: bool = True) -> Path:
+                progress: bool = True) -> tuple[Path, int]:
+    """The run folder and the epoch to score (a run with more epochs than asked is scored at that epoch)."""
     run = ws.root / "runs" / scheme / model
     tc = train_config(cfg, model)
     last = latest_epoch(run)
@@ -42,27 +44,33 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
         if {k: v for k, v in stored.items() if k != "epochs"} != {k: v for k, v in wanted.items() if k != "epochs"}:
             raise EINetError(f"{run} was trained with other settings ({stored}); delete it or use another --out")
         if last >= tc.epochs:
-            return run
+            return run, tc.epochs
     train(ws.dataroot, ws.version, split, ws.cache, run, tc, resume=last is not None, progress=progress)
-    return run
+    return run, tc.epochs
 
 
-def run_scores(ws: Workspace, run: Path, split: Path, ns, query_set: str = "test") -> dict:
-    out = run / f"eval-{split.name}-{query_set}"
-    epoch = latest_epoch(run)
+def _tag(split: Path, query_set: str, locations) -> str:
+    return "-".join([split.name, query_set, *(LOCATION_ABBR[loc] for loc in locations)])
+
+
+def run_scores(ws: Workspace, trained: tuple[Path, int], split: Path, ns, locations, query_set: str = "test") -> dict:
+    """Scores of a run on the queries of `locations`."""
+    run, epoch = trained
+    out = run / f"eval-{_tag(split, query_set, locations)}"
     found = out / "results.json"
     if found.is_file():
         old = msgspec.json.decode(found.read_bytes())
         if old.get("epoch") == epoch and old.get("split") == str(split) and len(old_ns(old)) == len(ns):
             return old
-    return evaluate_run(run, split, ws.dataroot, ws.version, query_set, out=out, ns=ns, figure=False)
+    return evaluate_run(run, split, ws.dataroot, ws.version, query_set, epoch, out=out, ns=ns, figure=False,
+                        locations=locations)
 
 
-def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, ns, untrained: bool = False,
-                 query_set: str = "test") -> dict:
+def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, ns, locations,
+                 untrained: bool = False, query_set: str = "test") -> dict:
     """A training-free model, or a learned one at its initialisation (as training would start it)."""
     name = f"{model} (untrained)" if untrained else model
-    out = ws.root / "scores" / f"{split.name}-{query_set}" / (f"{model}-untrained" if untrained else model)
+    out = ws.root / "scores" / _tag(split, query_set, locations) / (f"{model}-untrained" if untrained else model)
     found = out / "results.json"
     if found.is_file():
         old = msgspec.json.decode(found.read_bytes())
@@ -74,7 +82,7 @@ def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, 
     if untrained:
         loader.check_model(net, model)
         initialise(net, loader, split, cfg.seed)
-    return evaluate_model(net, name, loader, split, out, query_set, ns, figure=False)
+    return evaluate_model(net, name, loader, split, out, query_set, ns, figure=False, locations=locations)
 
 
 def old_ns(result: dict) -> list:

@@ -128,6 +128,8 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     net = dist.wrap(model)
     amp = cfg.amp and dist.device.type == "cuda"
     steps = cfg.steps_per_epoch or len(tuples)
+    if steps < dist.world:
+        raise EINetError(f"{steps} steps per epoch cannot be shared out over {dist.world} processes")
     log = run / "log.csv"
     writer = None
     if dist.main:
@@ -140,7 +142,9 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     for epoch in range(start + 1, cfg.epochs + 1):
         order = np.random.default_rng([cfg.seed, epoch]).permutation(len(tuples))
         total, t0 = 0.0, time.perf_counter()
-        mine = range(dist.rank, steps, dist.world)  # this process's share of the epoch's steps
+        # This process's share of the epoch's steps; the remainder is dropped so every rank takes as many
+        # steps as the others (DDP waits for all of them at each step).
+        mine = range(dist.rank, steps - steps % dist.world, dist.world)
         bar = tqdm(mine, desc=f"{cfg.model} epoch {epoch}/{cfg.epochs}", disable=not (progress and dist.main))
         for done, step in enumerate(bar, 1):
             batch = to_device(loader.batch_for(model, tuples[order[step % len(order)]]), dist.device)
