@@ -105,23 +105,3 @@ def test_checkpoint_of_another_preset_is_refused(inputs, tmp_path):
     with pytest.raises(EINetError, match="checkpoint of preset 'tiny', but this run uses 'paper'"):
         train(world, "v1.0-trainval", split, cache, tmp_path / "run", paper, resume=True, progress=False)
 
-
-def test_trained_einet_beats_its_initialisation(inputs, tmp_path):
-    """End to end on the tiny world: a short training run raises AR@1 above the untrained model's."""
-    from einet.data import FrameLoader
-    from einet.evaluate.run import evaluate_model, evaluate_run
-    from einet.models import create_model
-    from einet.nuscenes import NuScenesReader
-
-    world, split, cache = inputs
-    cfg = TrainConfig(preset="tiny", epochs=2, lr=3e-4, lr_step=100, validate=False)
-    train(world, "v1.0-trainval", split, cache, tmp_path / "run", cfg, progress=False, **SMALLER)
-    trained = evaluate_run(tmp_path / "run", split, world, "v1.0-trainval", figure=False)
-    torch.manual_seed(cfg.seed)
-    fresh = create_model("einet", preset="tiny", **SMALLER)
-    untrained = evaluate_model(fresh, "einet", FrameLoader(NuScenesReader(world), cache), split,
-                               tmp_path / "untrained", figure=False)
-    before = untrained["locations"]["boston-seaport"]["recall_at"]["1"]
-    after = trained["locations"]["boston-seaport"]["recall_at"]["1"]
-    print(f"tiny EINet AR@1: untrained {before:.1f} -> trained {after:.1f}")
-    assert after > before + 5

@@ -1,8 +1,9 @@
 """The model registry: `create_model(name, **overrides)` builds any registered model without downloading.
 
 Modelled on timm's `@register_model`: a model module decorates a factory function; the registry maps the
-name to it. Every model takes a batch dict and returns {"descriptor": (B, D) L2-normalised, ...}, and
-declares the batch keys it reads in `required_inputs`, so one dataset feeds every model.
+name to it. Every model is a `PlaceModel` (base.py): it takes a batch dict, returns {"descriptor": (B, D),
+...} of the declared `descriptor_norm`, and declares the batch keys it reads in `required_inputs`, so one
+loader feeds every model.
 """
 
 from __future__ import annotations
