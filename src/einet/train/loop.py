@@ -67,7 +67,7 @@ def trainable(model, name: str) -> None:
         raise EINetError(f"model {name!r} is training-free (no loss to train); evaluate it with einet evaluate")
 
 
-def initialise(model, loader: FrameLoader, split: Path, seed: int) -> None:
+def initialise(model, loader: FrameLoader, split: Path, seed: int, device: torch.device | None = None) -> None:
     """Data-dependent initialisation (NetVLAD's k-means) from random database frames of the split."""
     if not model.init_frames:
         return
@@ -75,7 +75,8 @@ def initialise(model, loader: FrameLoader, split: Path, seed: int) -> None:
                      for t in load_set(split, loc, "database").tokens})
     rng = np.random.default_rng([seed, 0])
     picked = [tokens[i] for i in rng.choice(len(tokens), min(model.init_frames, len(tokens)), replace=False)]
-    model.initialise(loader.batch_for(model, picked[i:i + 8]) for i in range(0, len(picked), 8))
+    device = device or torch.device("cpu")
+    model.initialise(to_device(loader.batch_for(model, picked[i:i + 8]), device) for i in range(0, len(picked), 8))
 
 
 def _append_csv(path: Path, row: dict) -> None:
@@ -111,6 +112,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
               if len(t) == 1 + positives + negatives]
     if not tuples:
         raise EINetError(f"{split}: no complete training tuples (1 + {positives} + {negatives} frames)")
+    model.to(dist.device)  # before the optimiser, so resumed optimiser state lands on the same device
     optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step, gamma=cfg.lr_gamma)
     start = 0
@@ -124,7 +126,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     elif latest_epoch(run) is not None:
         raise EINetError(f"{run} already holds checkpoints; pass --resume or choose another --out")
     else:
-        initialise(model, loader, split, cfg.seed)
+        initialise(model, loader, split, cfg.seed, dist.device)
     net = dist.wrap(model)
     amp = cfg.amp and dist.device.type == "cuda"
     steps = cfg.steps_per_epoch or len(tuples)

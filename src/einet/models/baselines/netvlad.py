@@ -90,7 +90,7 @@ class CameraNetVLAD(PlaceModel):
         was_training = self.training
         self.eval()
         for batch in batches:
-            for frame in self.local_features(batch["images"]).numpy():
+            for frame in self.local_features(batch["images"]).float().cpu().numpy():
                 picked.append(frame[rng.choice(len(frame), min(self.cfg.descriptors_per_frame, len(frame)),
                                                replace=False)])
         self.train(was_training)
