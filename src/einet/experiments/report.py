@@ -55,8 +55,8 @@ def table1(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
         rows += [["*training-free floor*", "", "", "", "", ""]] + _recall_rows(floor, loc)
     queries = next(iter({**results, **floor}.values()))["locations"][loc]
     notes = [_setting(cfg, "supervised"),
-             f"{queries['queries']} test queries ({queries['queries_without_ground_truth']} without ground truth, "
-             f"counted as failures), database {queries['database']}"]
+             f"{queries['queries']} test queries ({queries.get('queries_without_ground_truth', 0)} without ground "
+             f"truth, counted as failures), database {queries['database']}"]
     md = write_table(ws.root, "table1", f"Table I: supervised place recognition on {loc} (AR@N, %)",
                      ["Method", "Modality"] + [f"AR@{n}" for n in NS], rows, notes)
     return md, {**results, **floor}
