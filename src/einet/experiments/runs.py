@@ -57,11 +57,9 @@ def run_scores(ws: Workspace, trained: tuple[Path, int], split: Path, ns, locati
     """Scores of a run on the queries of `locations`."""
     run, epoch = trained
     out = run / f"eval-{_tag(split, query_set, locations)}"
-    found = out / "results.json"
-    if found.is_file():
-        old = msgspec.json.decode(found.read_bytes())
-        if old.get("epoch") == epoch and old.get("split") == str(split) and len(old_ns(old)) == len(ns):
-            return old
+    old = _reusable(out, split, ns)
+    if old is not None and old.get("epoch") == epoch:
+        return old
     return evaluate_run(run, split, ws.dataroot, ws.version, query_set, epoch, out=out, ns=ns, figure=False,
                         locations=locations)
 
@@ -71,11 +69,9 @@ def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, 
     """A training-free model, or a learned one at its initialisation (as training would start it)."""
     name = f"{model} (untrained)" if untrained else model
     out = ws.root / "scores" / _tag(split, query_set, locations) / (f"{model}-untrained" if untrained else model)
-    found = out / "results.json"
-    if found.is_file():
-        old = msgspec.json.decode(found.read_bytes())
-        if old.get("split") == str(split) and len(old_ns(old)) == len(ns):
-            return old
+    old = _reusable(out, split, ns)
+    if old is not None:
+        return old
     torch.manual_seed(cfg.seed)
     net = create_model(model, preset=cfg.preset) if has_presets(model) else create_model(model)
     loader = FrameLoader(NuScenesReader(ws.dataroot, ws.version), ws.cache)
@@ -85,6 +81,12 @@ def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, 
     return evaluate_model(net, name, loader, split, out, query_set, ns, figure=False, locations=locations)
 
 
-def old_ns(result: dict) -> list:
-    first = next(iter(result["locations"].values()), {})
-    return list(first.get("recall_at", {}))
+def _reusable(out: Path, split: Path, ns) -> dict | None:
+    """Scores already in OUT/results.json for this split and these N, else None."""
+    found = out / "results.json"
+    if not found.is_file():
+        return None
+    old = msgspec.json.decode(found.read_bytes())
+    first = next(iter(old["locations"].values()), {})
+    same_ns = list(first.get("recall_at", {})) == [str(n) for n in ns]
+    return old if old.get("split") == str(split) and same_ns else None

@@ -31,10 +31,9 @@ from .config import TrainConfig
 from .distributed import Distributed, to_device
 
 
-def describe(model, loader: FrameLoader, tokens: list[str], batch_size: int = 8,
-             device: torch.device | None = None) -> np.ndarray:
-    """(len(tokens), D) float32 descriptors, in eval mode."""
-    device = device or next(iter(model.parameters()), torch.zeros(0)).device
+def describe(model, loader: FrameLoader, tokens: list[str], batch_size: int = 8) -> np.ndarray:
+    """(len(tokens), D) float32 descriptors, in eval mode, on the model's device."""
+    device = next(iter(model.parameters()), torch.zeros(0)).device
     was_training = model.training
     model.eval()
     out = []
