@@ -92,6 +92,37 @@ def test_pseudo_depth_batches_cameras_and_masks():
     assert torch.equal(one[0], full[1])
 
 
+def test_pseudo_depth_fast_path_equals_the_differentiable_one_and_the_generic_projection():
+    """Inference (int32 scatter, in bands on the CPU or at once as on a GPU) and training (one float scatter
+    with gradients) give the same image, and agree with `range_image` of the back-projected points."""
+    b, c, h, w = 2, 3, 200, 90  # 200 rows: one full band of rows and a partial one
+    gen = torch.Generator().manual_seed(1)
+    depth = torch.rand(b, c, h, w, generator=gen) * 90 + 0.5  # some beyond the 80 m range
+    yaw = torch.tensor([0.0, 2.0, 4.0])
+    cam_to_lidar = torch.eye(4).repeat(b, c, 1, 1)
+    cam_to_lidar[:, :, 0, 0], cam_to_lidar[:, :, 0, 2] = torch.cos(yaw), torch.sin(yaw)
+    cam_to_lidar[:, :, 1, 0], cam_to_lidar[:, :, 1, 2] = -torch.sin(yaw), torch.cos(yaw)
+    cam_to_lidar[:, :, 2, 1] = -1
+    cam_to_lidar[:, :, :3, 3] = torch.tensor([0.4, 1.1, -0.2])
+    k = torch.tensor([[60.0, 0, 45], [0, 60, 100], [0, 0, 1]]).repeat(b, c, 1, 1)
+    valid = torch.rand(b, c, h, w, generator=gen) > 0.2
+    fast = pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid)
+    trained = pseudo_depth_range_image(depth.clone().requires_grad_(True), k, cam_to_lidar, valid=valid)
+    assert torch.equal(fast, trained.detach())
+    assert torch.equal(fast, pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, banded=False))
+    # The generic projection of the same points (built the slow way, pixel by pixel through K^-1).
+    v, u = torch.meshgrid(torch.arange(h) + 0.5, torch.arange(w) + 0.5, indexing="ij")
+    pix = torch.stack([u, v, torch.ones_like(u)], -1).reshape(-1, 3).double()
+    cams = (torch.linalg.inv(k.double())[:, :, None] @ pix[..., None])[..., 0] * depth.double().reshape(b, c, -1, 1)
+    pts = cams @ cam_to_lidar[..., :3, :3].double().transpose(-1, -2) + cam_to_lidar[:, :, None, :3, 3].double()
+    generic = range_image(pts.reshape(b, -1, 3), PSEUDO_RANGE_SPEC, valid=valid.reshape(b, -1))
+    same_pixel = (fast > 0) == (generic > 0)
+    assert same_pixel.float().mean() > 0.999
+    both = (fast > 0) & (generic > 0)
+    assert torch.allclose(fast[both].double(), generic[both], atol=1e-3)
+    assert (fast > 80).sum() == 0 and (fast > 0).sum() > 10000
+
+
 def test_reprojection_identity_and_pose_gradient():
     rng = np.random.default_rng(0)
     pts = torch.tensor(rng.uniform(-30, 30, (1, 2000, 3)))
