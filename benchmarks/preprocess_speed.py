@@ -2,7 +2,7 @@
 
 1. Geometry of one frame at nuScenes size (about 34k points, six 1600 x 900 images; JPEG decoding
    excluded): LiDAR range image + appearance rendering + sparse depth targets at 352 x 640. Reference: the
-   straightforward way (LCPR's sort-and-assign range image, a devkit-style projection per camera, nearest
+   straightforward way (LCPR's float32 sort-and-assign range image, a devkit-style projection per camera, nearest
    pixel colours, dense depth maps filled by sorted assignment). Target (issue 5): <= 5 ms here.
 2. Pseudo depth -> 352 x 1056 range image from 6 x 352 x 640 depth maps, torch on the CPU. Reference: the
    same in NumPy with sort-and-assign. Target: <= 15 ms on the CPU (the paper: 114.7 ms); <= 1 ms on a GPU.
@@ -28,14 +28,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, save  # noqa: E402
 
 
-def timed(fn, repeat: int = 7) -> tuple[float, object]:
-    fn()
-    times, out = [], None
+def timed_pair(ours, reference, repeat: int) -> tuple[float, float, object, object]:
+    """Median seconds of `ours` and `reference`, run in alternation: this machine's speed drifts by tens of
+    per cent within seconds, and alternating keeps the ratio fair."""
+    out, ref = ours(), reference()  # warm-up
+    t_ours, t_ref = [], []
     for _ in range(repeat):
         t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times)), out
+        out = ours()
+        t_ours.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        ref = reference()
+        t_ref.append(time.perf_counter() - t)
+    return float(np.median(t_ours)), float(np.median(t_ref)), out, ref
 
 
 def nuscenes_sized_frame(rng):
@@ -48,6 +53,7 @@ def nuscenes_sized_frame(rng):
     el = np.radians(rng.uniform(-30, 10, 34000))
     r = rng.uniform(2, 70, 34000)
     points = np.stack([r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el)], 1)
+    points = points.astype(np.float32)  # as read from a .pcd.bin
     lidar_to_ego = rig.lidar_to_ego()
     cams = [compose(invert_transform(rig.camera_to_ego(c)), lidar_to_ego) for c in CAMERAS]
     images = rng.integers(0, 255, (6, 900, 1600, 3), dtype=np.uint8)
@@ -60,7 +66,7 @@ def ours_geometry(points, images, k, lidar_to_cams):
     from einet.preprocess.depth import sparse_depth_targets
 
     kept = remove_close(points)
-    projection = project_to_cameras(kept, k, lidar_to_cams)
+    projection = project_to_cameras(kept, k, lidar_to_cams, images.shape[2:0:-1])
     rendered = rendered_range_image(kept, images, k, lidar_to_cams, projection=projection)
     depth = sparse_depth_targets(projection.scaled(640 / 1600, 352 / 900), 352, 640)
     return rendered, depth
@@ -136,8 +142,8 @@ def main(argv=None) -> dict:
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
     frame = nuscenes_sized_frame(rng)
-    t_ours, (rendered, _) = timed(lambda: ours_geometry(*frame))
-    t_ref, (ref_image, _, _) = timed(lambda: reference_geometry(*frame), repeat=3)
+    t_ours, t_ref, (rendered, _), (ref_image, _, _) = timed_pair(lambda: ours_geometry(*frame),
+                                                                lambda: reference_geometry(*frame), repeat=15)
     same_range = bool(np.allclose(rendered[0], ref_image, atol=1e-6))
 
     from einet.preprocess import pseudo_depth_range_image
@@ -150,8 +156,7 @@ def main(argv=None) -> dict:
         sync()
         return out
 
-    t_pseudo, pseudo = timed(run_pseudo, repeat=10)
-    t_pseudo_ref, pseudo_ref = timed(lambda: reference_pseudo(*inputs), repeat=3)
+    t_pseudo, t_pseudo_ref, pseudo, pseudo_ref = timed_pair(run_pseudo, lambda: reference_pseudo(*inputs), repeat=10)
     agree = float(np.mean(np.isclose(pseudo[0, 0].cpu().numpy(), pseudo_ref, atol=1e-3)))
 
     from einet.benchmark import SplitConfig, build

@@ -56,6 +56,38 @@ def test_appearance_takes_the_camera_nearest_the_centre():
     assert filled.sum() == 4 and set(np.unique(ri[4][filled])) == {0.0, 1.0}
 
 
+def test_camera_projection_keeps_the_pairs_inside_each_image():
+    from einet.geometry import pinhole_project, transform_points
+    from einet.preprocess.cameras import project_to_cameras
+
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-40, 40, (3000, 3)).astype(np.float32)
+    turn = make_transform(np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]), np.array([0.3, -0.2, 0.1]))
+    lidar_to_cams = np.stack([invert_transform(CAM_TO_LIDAR), invert_transform(turn @ CAM_TO_LIDAR)])
+    proj = project_to_cameras(pts, np.stack([K, K]), lidar_to_cams, (64, 36), min_depth=0.5)
+    for c in range(2):
+        uv, depth = pinhole_project(transform_points(lidar_to_cams[c], pts.astype(np.float64)), K)
+        inside = (depth > 0.5) & (uv >= 0).all(1) & (uv < [64, 36]).all(1)
+        mine = proj.camera == c
+        assert proj.point[mine].tolist() == np.flatnonzero(inside).tolist()
+        np.testing.assert_allclose(proj.u[mine], uv[inside, 0], atol=1e-3)
+        np.testing.assert_allclose(proj.v[mine], uv[inside, 1], atol=1e-3)
+        np.testing.assert_allclose(proj.depth[mine], depth[inside], rtol=1e-5)
+
+
+def test_bilinear_sampling_by_hand():
+    from einet.preprocess.appearance import bilinear
+
+    h, w = 4, 5
+    ramp = np.arange(w, dtype=np.uint8)[None, :, None] * 10 + np.arange(h, dtype=np.uint8)[:, None, None]
+    stack = np.stack([np.repeat(ramp, 3, axis=2), np.repeat(ramp + 100, 3, axis=2)])
+    u = np.array([0.5, 1.0, 4.5, 9.0, 2.5])  # a pixel centre, between two columns, the right edge, beyond it
+    v = np.array([0.5, 0.5, 3.5, 0.5, 2.0])
+    out = bilinear(stack, u, v, np.array([0, 0, 0, 0, h * w]))
+    # value = 10 * (u - 0.5) + (v - 0.5), clamped to the image; the last sample reads the second image.
+    assert np.allclose(out[:, 0], [0, 5, 43, 40, 121.5]) and np.allclose(out[:, 0], out[:, 2])
+
+
 def test_pseudo_depth_range_image_by_hand_and_gradients():
     h, w = 36, 64
     depth = torch.full((1, 1, h, w), 10.0, requires_grad=True)

@@ -8,7 +8,6 @@ same type; torch inputs keep their device and autograd graph.
 from .projection import (
     RangeImageSpec,
     nearest_per_pixel,
-    nearest_per_pixel_sparse,
     pinhole_project,
     range_image,
     range_image_to_points,
@@ -25,6 +24,6 @@ from .transforms import (
 
 __all__ = [
     "compose", "invert_transform", "make_transform", "matrix_to_quat", "quat_to_matrix", "transform_points",
-    "RangeImageSpec", "nearest_per_pixel", "nearest_per_pixel_sparse", "pinhole_project", "range_image",
+    "RangeImageSpec", "nearest_per_pixel", "pinhole_project", "range_image",
     "range_image_to_points", "spherical_project",
 ]

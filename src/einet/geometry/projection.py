@@ -59,9 +59,7 @@ def pinhole_project(points_cam, intrinsics, eps: float = 1e-6):
 def spherical_project(points, spec: RangeImageSpec):
     """(..., N, 3) points in the LiDAR frame -> rows, cols (int64), ranges and a validity mask, each (..., N)."""
     xp = array_namespace(points)
-    c, s = math.cos(math.radians(spec.yaw_offset_deg)), math.sin(math.radians(spec.yaw_offset_deg))
-    x = c * points[..., 0] - s * points[..., 1]
-    y = s * points[..., 0] + c * points[..., 1]
+    x, y = _yaw(points[..., 0], points[..., 1], spec.yaw_offset_deg)
     z = points[..., 2]
     rng = xp.sqrt(x * x + y * y + z * z)
     valid = (rng > 0) & (rng < spec.max_range)
@@ -77,44 +75,42 @@ def spherical_project(points, spec: RangeImageSpec):
     return rows, cols, rng, valid
 
 
+def _yaw(x, y, degrees: float):
+    """(x, y) rotated about z; quarter turns exactly (LCPR's −90° is x, y -> y, −x), in the input's dtype."""
+    quarter = degrees / 90.0
+    if quarter == round(quarter):
+        c, s = ((1, 0), (0, 1), (-1, 0), (0, -1))[round(quarter) % 4]
+        return (x if c == 1 else -x if c == -1 else -s * y), (y if c == 1 else -y if c == -1 else s * x)
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    return c * x - s * y, s * x + c * y
+
+
 def nearest_per_pixel(pixel, depth, n_pixels: int):
     """Index of the nearest point in each of `n_pixels` bins (ties: the lower index), −1 where empty.
 
-    pixel: (N,) int64 bin of each point; depth: (N,) its distance. No Python loop over points:
-    NumPy sorts once; torch uses one scatter-min over packed (depth, index) keys, on any device.
+    pixel: (N,) int64 bin of each point; depth: (N,) its non-negative distance. No Python loop over points:
+    one minimum per bin over a packed key, the float32 bit pattern of the depth (which orders like the depth
+    itself) in the high word and the point's index in the low word, so the nearest point wins and ties go to
+    the lower index. torch: one scatter-min, on any device; NumPy: `np.minimum.at`, O(N) without a sort.
     """
     n = pixel.shape[0]
     if is_torch_array(pixel):
         import torch
 
-        # One scatter-min over a packed key: the float32 bit pattern of a non-negative depth orders like
-        # the depth itself, so (bits << 32) | index picks the nearest point, ties to the lower index.
         d = depth.detach().to(torch.float32).clamp(min=0).contiguous()
         key = (d.view(torch.int32).to(torch.int64) << 32) | torch.arange(n, device=pixel.device)
         best = torch.full((n_pixels,), torch.iinfo(torch.int64).max, dtype=torch.int64, device=pixel.device)
         best = best.scatter_reduce(0, pixel, key, reduce="amin", include_self=True)
         empty = best == torch.iinfo(torch.int64).max
         return torch.where(empty, torch.full_like(best, -1), best & 0xFFFFFFFF)
-    pixels, points = nearest_per_pixel_sparse(pixel, depth)
-    winner = np.full(n_pixels, -1, dtype=np.int64)
-    winner[pixels] = points
-    return winner
-
-
-def nearest_per_pixel_sparse(pixel: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """NumPy: the occupied bins (ascending) and the index of the nearest point in each (ties: lower index)."""
-    n = len(pixel)
-    if n and depth.min() >= 0 and pixel.max() < 2**31:
-        # One stable sort of a packed key: pixel in the high word, the float32 bits of the depth (which order
-        # like the depth for non-negative values) in the low word; equal keys keep the lower index first.
-        key = (pixel.astype(np.uint64) << np.uint64(32)) | depth.astype(np.float32).view(np.uint32).astype(np.uint64)
-        order = np.argsort(key, kind="stable")
-    else:
-        order = np.lexsort((np.arange(n), depth, pixel))
-    sorted_pix = pixel[order]
-    first = np.ones(n, dtype=bool)
-    first[1:] = sorted_pix[1:] != sorted_pix[:-1]
-    return sorted_pix[first], order[first]
+    if n >= 2**32:
+        raise ValueError(f"nearest_per_pixel: {n} points do not fit the 32-bit index of the packed key")
+    bits = np.maximum(np.asarray(depth, dtype=np.float32), 0).view(np.uint32).astype(np.uint64)
+    key = (bits << np.uint64(32)) | np.arange(n, dtype=np.uint64)
+    none = np.iinfo(np.uint64).max
+    best = np.full(n_pixels, none, dtype=np.uint64)
+    np.minimum.at(best, pixel, key)
+    return np.where(best == none, -1, (best & np.uint64(0xFFFFFFFF)).astype(np.int64))
 
 
 def range_image(points, spec: RangeImageSpec, features=None, valid=None):
@@ -144,14 +140,12 @@ def range_image(points, spec: RangeImageSpec, features=None, valid=None):
     winner = nearest_per_pixel(xp.reshape(pixel, (b * n,)), flat_rng, trash + 1)[:trash]
     hit = winner >= 0
     safe = xp.where(hit, winner, xp.zeros_like(winner))
-    channels = [flat_rng]
-    if features is not None:
-        flat_feat = xp.reshape(features, (b * n, features.shape[-1]))
-        channels += [flat_feat[:, k] for k in range(features.shape[-1])]
-    empty = xp.full((trash,), EMPTY, dtype=flat_rng.dtype, device=_device(points))
-    images = [xp.where(hit, xp.take(ch, safe, axis=0), empty) for ch in channels]
-    out = xp.reshape(xp.stack(images, axis=0), (len(images), b, spec.height, spec.width))
-    out = xp.permute_dims(out, (1, 0, 2, 3))
+    values = xp.reshape(flat_rng, (b * n, 1))
+    if features is not None:  # one row gather for every channel: the winner's range and its features
+        values = xp.concat([values, xp.astype(xp.reshape(features, (b * n, features.shape[-1])), values.dtype)],
+                           axis=1)
+    taken = xp.where(hit[:, None], xp.take(values, safe, axis=0), xp.asarray(EMPTY, dtype=values.dtype))
+    out = xp.permute_dims(xp.reshape(taken, (b, spec.height, spec.width, values.shape[1])), (0, 3, 1, 2))
     return out if batched else out[0]
 
 

@@ -8,24 +8,36 @@ R, G, B and the visibility flag (EINet-rC keeps only the range).
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from ..geometry import range_image
 from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
 from .cameras import CameraProjection, project_to_cameras
 from .lidar import remove_close
 
+_NONE = np.iinfo(np.uint32).max
 
-def bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Sample (H, W, C) at continuous pixel coordinates (pixel centres at +0.5), edges clamped."""
-    h, w = image.shape[:2]
+
+def bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray, base: np.ndarray | int = 0) -> np.ndarray:
+    """Sample (..., H, W, C) uint8 images at continuous pixel coordinates (pixel centres at +0.5), edges
+    clamped. With a stack of images, `base` gives each sample's image as a flat offset (image index * H * W).
+    Returns (N, C) float32 in 0..255.
+    """
+    h, w, channels = image.shape[-3:]
     x = np.clip(u - 0.5, 0, w - 1)
     y = np.clip(v - 0.5, 0, h - 1)
-    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
-    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
-    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
-    return top * (1 - fy) + bottom * fy
+    # The corner to the top left, kept one pixel inside the far edges so that its right and lower
+    # neighbours exist; at the edge the weight goes to 1 instead (the same value as clamping the neighbour).
+    x0, y0 = np.minimum(x.astype(np.int64), max(w - 2, 0)), np.minimum(y.astype(np.int64), max(h - 2, 0))
+    fx = torch.from_numpy((x - x0).astype(np.float32))[:, None]
+    fy = torch.from_numpy((y - y0).astype(np.float32))[:, None]
+    top = torch.from_numpy(base + y0 * w + x0)
+    dx, dy = int(w > 1), w if h > 1 else 0
+    # torch gathers rows of a few bytes several times faster than np.take; the arrays are shared, not copied.
+    flat = torch.from_numpy(np.ascontiguousarray(image).reshape(-1, channels))
+    a, b, c, d = (flat.index_select(0, top + offset).float() for offset in (0, dx, dy, dy + dx))
+    upper = torch.lerp(a, b, fx)
+    return torch.lerp(upper, torch.lerp(c, d, fx), fy).numpy()
 
 
 def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
@@ -36,18 +48,21 @@ def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.nda
     `projection` may pass the points' projection into these cameras (at the images' resolution) when the
     caller has it already.
     """
-    projection = projection or project_to_cameras(points, intrinsics, lidar_to_cams)
-    uv, depth = projection.uv, projection.depth
-    sizes = np.array([img.shape[1::-1] for img in images], dtype=np.float64)[:, None, :]  # (C, 1, [W, H])
-    inside = (depth > min_depth) & (uv >= 0).all(-1) & (uv < sizes).all(-1)
-    centre = (((uv - sizes / 2) / sizes) ** 2).sum(-1)  # squared distance to the image centre, in image units
-    camera = np.argmin(np.where(inside, centre, np.inf), axis=0)
-    visible = inside.any(0)
-    rgb = np.zeros((len(points), 3))
-    for c, img in enumerate(images):  # sample each image once, for the points that chose it
-        chosen = np.flatnonzero(visible & (camera == c))
-        if len(chosen):
-            rgb[chosen] = bilinear(img, uv[c, chosen, 0], uv[c, chosen, 1]) / 255.0
+    n_cams, h, w = images.shape[:3]
+    if projection is None:
+        projection = project_to_cameras(points, intrinsics, lidar_to_cams, (w, h), min_depth)
+    seen = projection.select(projection.depth > min_depth)
+    # The camera nearest the image centre, for every point at once: a minimum per point over a key whose
+    # high bits are the squared distance to the centre (non-negative float32 bits order like the values) and
+    # whose low 3 bits name the camera, so each point has one winner and near-ties go to the lower camera.
+    centre = ((seen.u / w - 0.5) ** 2 + (seen.v / h - 0.5) ** 2).astype(np.float32)
+    key = (centre.view(np.uint32) & ~np.uint32(7)) | seen.camera.astype(np.uint32)
+    best = np.full(len(points), _NONE, dtype=np.uint32)
+    np.minimum.at(best, seen.point, key)
+    chosen = seen.select(key == best[seen.point])
+    visible = best != _NONE
+    rgb = np.zeros((len(points), 3), np.float32)
+    rgb[chosen.point] = bilinear(images, chosen.u, chosen.v, chosen.camera * (h * w)) * np.float32(1 / 255)
     return rgb, visible
 
 
@@ -60,5 +75,6 @@ def rendered_range_image(points: np.ndarray, images: np.ndarray, intrinsics: np.
     """
     kept = remove_close(points)
     rgb, visible = render_appearance(kept, images, intrinsics, lidar_to_cams, projection=projection)
-    features = np.concatenate([rgb, visible[:, None].astype(np.float64)], 1)
-    return range_image(kept[:, :3].astype(np.float64), spec, features=features).astype(np.float32)
+    features = np.concatenate([rgb, visible[:, None].astype(np.float32)], 1)
+    # float32 as LCPR's range projection of float32 scans (and nuScenes' .pcd.bin): the same pixels as it.
+    return range_image(kept[:, :3].astype(np.float32), spec, features=features).astype(np.float32)

@@ -59,9 +59,9 @@ def frame_record(dataroot: str | Path, frame: Frame, cfg: CacheConfig) -> dict[s
     lidar_to_cams = np.stack([invert_transform(t) for t in cam_to_lidar])
     native = np.stack([c.intrinsics for c in frame.cameras])
     points = remove_close(points)  # ego-vehicle returns: neither rendered nor used as depth targets
-    projection = project_to_cameras(points, native, lidar_to_cams)  # once, for rendering and depth
-    rendered = rendered_range_image(points, images, native, lidar_to_cams, projection=projection)
     h, w = images.shape[1:3]
+    projection = project_to_cameras(points, native, lidar_to_cams, (w, h))  # once, for rendering and depth
+    rendered = rendered_range_image(points, images, native, lidar_to_cams, projection=projection)
     sx, sy = cfg.image_width / w, cfg.image_height / h
     work = np.stack([scaled_intrinsics(k, (w, h), (cfg.image_width, cfg.image_height)) for k in native])
     index, value = sparse_depth_targets(projection.scaled(sx, sy), cfg.image_height, cfg.image_width)

@@ -4,20 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import nearest_per_pixel_sparse
 from .cameras import CameraProjection, project_to_cameras
 
 
 def sparse_depth_targets(projection: CameraProjection, height: int, width: int,
                          min_depth: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
-    """(flat index camera * H * W + row * W + col, depth) of the nearest point at every hit pixel, ascending."""
-    uv, depth = projection.uv, projection.depth
-    col, row = np.floor(uv[..., 0]).astype(np.int64), np.floor(uv[..., 1]).astype(np.int64)
-    ok = (depth > min_depth) & (col >= 0) & (col < width) & (row >= 0) & (row < height)
-    cam = np.broadcast_to(np.arange(len(depth))[:, None], depth.shape)
-    pixel = (cam * height + row) * width + col
-    pixels, winners = nearest_per_pixel_sparse(pixel[ok], depth[ok])
-    return pixels, depth[ok][winners]
+    """(flat index camera * H * W + row * W + col, float32 depth) of the nearest point at every hit pixel,
+    indices ascending. `projection` at this (H, W) resolution."""
+    col, row = np.floor(projection.u).astype(np.int64), np.floor(projection.v).astype(np.int64)
+    ok = (projection.depth > min_depth) & (col < width) & (row < height)  # >= 0 already; rounding at the edge
+    pixel = (projection.camera[ok] * height + row[ok]) * width + col[ok]
+    depth = projection.depth[ok].astype(np.float32)
+    # One sort of a packed key: the pixel in the high word, the depth's float32 bits (which order like the
+    # depth for non-negative values) in the low word; the first key of each pixel holds its nearest depth.
+    key = np.sort((pixel.astype(np.uint64) << np.uint64(32)) | depth.view(np.uint32).astype(np.uint64))
+    first = np.ones(len(key), dtype=bool)
+    pixels = key >> np.uint64(32)
+    first[1:] = pixels[1:] != pixels[:-1]
+    values = (key[first] & np.uint64(0xFFFFFFFF)).astype(np.uint32).view(np.float32)
+    return pixels[first].astype(np.int64), values
 
 
 def sparse_depth(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray, height: int, width: int,
@@ -27,8 +32,8 @@ def sparse_depth(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.n
     points: (N, >=3) in the LiDAR frame; intrinsics (C, 3, 3) at the working resolution; lidar_to_cams
     (C, 4, 4) the full chain LiDAR -> ego(t_lidar) -> global -> ego(t_cam) -> camera.
     """
-    pixels, values = sparse_depth_targets(project_to_cameras(points, intrinsics, lidar_to_cams), height, width,
-                                          min_depth)
+    projection = project_to_cameras(points, intrinsics, lidar_to_cams, (width, height), min_depth)
+    pixels, values = sparse_depth_targets(projection, height, width, min_depth)
     out = np.zeros(len(intrinsics) * height * width, np.float32)
     out[pixels] = values
     return out.reshape(len(intrinsics), height, width)

@@ -17,4 +17,5 @@ def remove_close(points: np.ndarray, radius: float = 2.0) -> np.ndarray:
 
 def lidar_range_image(points: np.ndarray, spec: RangeImageSpec = LIDAR_RANGE_SPEC) -> np.ndarray:
     """(1, H, W) float32 range image of (N, >=3) LiDAR-frame points; nearest point wins, -1 where empty."""
-    return range_image(remove_close(points)[:, :3].astype(np.float64), spec).astype(np.float32)
+    # float32 as LCPR's range projection of float32 scans (and nuScenes' .pcd.bin): the same pixels as it.
+    return range_image(remove_close(points)[:, :3].astype(np.float32), spec).astype(np.float32)
