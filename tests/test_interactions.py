@@ -138,10 +138,11 @@ def test_pseudo_depth_fast_path_equals_the_differentiable_one_and_the_generic_pr
     cam_to_lidar[:, :, :3, 3] = torch.tensor([0.4, 1.1, -0.2])
     k = torch.tensor([[60.0, 0, 45], [0, 60, 100], [0, 0, 1]]).repeat(b, c, 1, 1)
     valid = torch.rand(b, c, h, w, generator=gen) > 0.2
-    fast = pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid)
+    fast = pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, banded=True)
     trained = pseudo_depth_range_image(depth.clone().requires_grad_(True), k, cam_to_lidar, valid=valid)
     assert torch.equal(fast, trained.detach())
     assert torch.equal(fast, pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, banded=False))
+    assert torch.equal(fast, pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid))
     # The generic projection of the same points (built the slow way, pixel by pixel through K^-1).
     v, u = torch.meshgrid(torch.arange(h) + 0.5, torch.arange(w) + 0.5, indexing="ij")
     pix = torch.stack([u, v, torch.ones_like(u)], -1).reshape(-1, 3).double()

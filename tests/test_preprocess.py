@@ -53,7 +53,10 @@ def test_cache_holds_what_the_geometry_computes(micro_world, split, tmp_path):
 
     expect = sparse_depth(remove_close(read_lidar(reader.path(frame.lidar))), record["intrinsics"].astype(float),
                           lidar_to_cams, 88, 160)
-    np.testing.assert_allclose(dense, expect, rtol=2e-3, atol=1e-3)  # stored as float16
+    # The cache scales the native projection; sparse_depth projects with the working intrinsics. In float32
+    # a point on a pixel boundary can fall on either side, so a handful of pixels may differ.
+    close = np.isclose(dense, expect, rtol=2e-3, atol=1e-3)  # stored as float16
+    assert (~close).sum() <= 1e-3 * (expect > 0).sum()
     assert (dense > 0).sum() > 1000
     assert not list((tmp_path / "c").rglob("*.tmp"))
 

@@ -8,7 +8,6 @@ R, G, B and the visibility flag (EINet-rC keeps only the range).
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from ..geometry import range_image
 from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
@@ -29,15 +28,15 @@ def bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray, base: np.ndarray |
     # The corner to the top left, kept one pixel inside the far edges so that its right and lower
     # neighbours exist; at the edge the weight goes to 1 instead (the same value as clamping the neighbour).
     x0, y0 = np.minimum(x.astype(np.int64), max(w - 2, 0)), np.minimum(y.astype(np.int64), max(h - 2, 0))
-    fx = torch.from_numpy((x - x0).astype(np.float32))[:, None]
-    fy = torch.from_numpy((y - y0).astype(np.float32))[:, None]
-    top = torch.from_numpy(base + y0 * w + x0)
+    fx = (x - x0).astype(np.float32)[:, None]
+    fy = (y - y0).astype(np.float32)[:, None]
+    top = base + y0 * w + x0
     dx, dy = int(w > 1), w if h > 1 else 0
-    # torch gathers rows of a few bytes several times faster than np.take; the arrays are shared, not copied.
-    flat = torch.from_numpy(np.ascontiguousarray(image).reshape(-1, channels))
-    a, b, c, d = (flat.index_select(0, top + offset).float() for offset in (0, dx, dy, dy + dx))
-    upper = torch.lerp(a, b, fx)
-    return torch.lerp(upper, torch.lerp(c, d, fx), fy).numpy()
+    # NumPy, not torch: this runs in forked worker processes, where torch's thread pool can deadlock.
+    flat = np.ascontiguousarray(image).reshape(-1, channels)
+    a, b, c, d = (np.take(flat, top + offset, axis=0).astype(np.float32) for offset in (0, dx, dy, dy + dx))
+    upper = a + (b - a) * fx
+    return upper + (c + (d - c) * fx - upper) * fy
 
 
 def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
@@ -51,18 +50,21 @@ def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.nda
     n_cams, h, w = images.shape[:3]
     if projection is None:
         projection = project_to_cameras(points, intrinsics, lidar_to_cams, (w, h), min_depth)
-    seen = projection.select(projection.depth > min_depth)
+    if n_cams > 8:
+        raise ValueError(f"render_appearance: {n_cams} cameras; the camera index is packed into 3 bits (at most 8)")
+    p = projection
     # The camera nearest the image centre, for every point at once: a minimum per point over a key whose
     # high bits are the squared distance to the centre (non-negative float32 bits order like the values) and
     # whose low 3 bits name the camera, so each point has one winner and near-ties go to the lower camera.
-    centre = ((seen.u / w - 0.5) ** 2 + (seen.v / h - 0.5) ** 2).astype(np.float32)
-    key = (centre.view(np.uint32) & ~np.uint32(7)) | seen.camera.astype(np.uint32)
+    centre = ((p.u / w - 0.5) ** 2 + (p.v / h - 0.5) ** 2).astype(np.float32)
+    key = (centre.view(np.uint32) & ~np.uint32(7)) | p.camera.astype(np.uint32)
+    key[p.depth <= min_depth] = _NONE  # too near this camera: never its colour
     best = np.full(len(points), _NONE, dtype=np.uint32)
-    np.minimum.at(best, seen.point, key)
-    chosen = seen.select(key == best[seen.point])
+    np.minimum.at(best, p.point, key)
+    chosen = np.flatnonzero((key == best[p.point]) & (key != _NONE))
     visible = best != _NONE
     rgb = np.zeros((len(points), 3), np.float32)
-    rgb[chosen.point] = bilinear(images, chosen.u, chosen.v, chosen.camera * (h * w)) * np.float32(1 / 255)
+    rgb[p.point[chosen]] = bilinear(images, p.u[chosen], p.v[chosen], p.camera[chosen] * (h * w)) * np.float32(1 / 255)
     return rgb, visible
 
 

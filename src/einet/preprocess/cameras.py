@@ -29,10 +29,6 @@ class CameraProjection:
         return CameraProjection(self.camera, self.point, self.u * sx, self.v * sy, self.depth,
                                 round(self.width * sx), round(self.height * sy))
 
-    def select(self, mask: np.ndarray) -> CameraProjection:
-        return CameraProjection(self.camera[mask], self.point[mask], self.u[mask], self.v[mask], self.depth[mask],
-                                self.width, self.height)
-
 
 def project_to_cameras(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
                        image_size: tuple[int, int], min_depth: float = 0.1) -> CameraProjection:

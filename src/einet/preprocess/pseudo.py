@@ -17,6 +17,7 @@ from ..geometry.projection import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC, RangeImag
 
 _NONE = torch.iinfo(torch.int32).max  # "no point yet": larger than the bit pattern of any finite float32 range
 _ROWS_PER_BAND = 176  # half a 352-row depth map: fewer, larger bands beat smaller ones on the CPU
+_BANDED_FROM_PIXELS = 65536  # per map; below, one pass over the whole batch is faster (measured here)
 
 
 def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_to_lidar: torch.Tensor,
@@ -27,8 +28,8 @@ def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_
     intrinsics (B, C, 3, 3) at the depth maps' resolution; cam_to_lidar (B, C, 4, 4); valid an optional
     (B, C, H, W) mask of pixels to use. The same spherical projection as `einet.geometry.range_image`; the
     nearest range wins each pixel. With gradients on, one differentiable float scatter-min over all pixels
-    (ties share the gradient); without, an int32 scatter-min over the ranges' bit patterns, on the CPU in
-    bands of rows (`banded`, by default on the CPU). Every path gives the same image.
+    (ties share the gradient); without, an int32 scatter-min over the ranges' bit patterns, in bands of rows
+    (`banded`; by default on the CPU for maps of 64k pixels or more). Every path gives the same image.
     """
     b, c, h, w = depth.shape
     dtype = depth.dtype
@@ -46,8 +47,8 @@ def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_
     hw = spec.height * spec.width
 
     differentiable = (torch.is_grad_enabled() and depth.requires_grad) or dtype != torch.float32
-    if banded is None:
-        banded = depth.device.type == "cpu"  # on a GPU, few large kernels beat many small ones
+    if banded is None:  # on a GPU few large kernels beat many small ones, and so they do for small maps
+        banded = depth.device.type == "cpu" and h * w >= _BANDED_FROM_PIXELS
     if differentiable or not banded:
         rays = col_term[..., None, :] + row_term[..., None]  # (B, C, 3, H, W)
         pixel, rng, drop = _project(depth, rays, t, spec)
