@@ -53,6 +53,18 @@ def test_colour_layout_ignores_exposure(batch):
     assert torch.allclose(a, b, atol=1e-4)
 
 
+def test_colour_layout_keeps_the_hue_of_a_facade_that_fills_a_view():
+    model = create_model("colour_layout_camera")
+    mean = torch.tensor([0.485, 0.456, 0.406]).view(1, 1, 3, 1, 1)
+    std = torch.tensor([0.229, 0.224, 0.225]).view(1, 1, 3, 1, 1)
+    grey = torch.full((1, 6, 3, 16, 32), 0.5)
+    red, blue = grey.clone(), grey.clone()
+    red[0, 0] = torch.tensor([0.7, 0.4, 0.4]).view(3, 1, 1)  # the front view filled by one facade
+    blue[0, 0] = torch.tensor([0.4, 0.4, 0.7]).view(3, 1, 1)  # the same brightness, another hue
+    a, b = (model({"images": (x - mean) / std})["descriptor"] for x in (red, blue))
+    assert float(a @ b.T) < 0.5
+
+
 def test_unknown_model_is_named():
     with pytest.raises(KeyError, match="unknown model 'nope'"):
         create_model("nope")

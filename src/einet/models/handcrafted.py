@@ -3,8 +3,9 @@
 - `scan_context_lidar`: a Scan-Context-like polar grid of maximum point heights (rings x sectors), made
   yaw-invariant by keeping the magnitudes of its first Fourier harmonics along the sectors (a yaw rotation
   is a circular shift of the sectors, which leaves those magnitudes unchanged);
-- `colour_layout_camera`: the six images as coarse grids of mean colour, each image divided by its own
-  mean colour so exposure and colour cast cancel out;
+- `colour_layout_camera`: the six images as coarse grids of mean colour, as chromaticity and (lightly
+  weighted) brightness relative to the frame's mean, so exposure and colour cast cancel out but the hues
+  of the facades stay; signed square root, then L2;
 - `handcrafted_fusion`: both, each L2-normalised, concatenated with a modality weight.
 They have no parameters; `forward(batch)` follows the model interface of the registry.
 """
@@ -58,24 +59,33 @@ class ScanContextLidar(PlaceModel):
 class ColourLayoutCamera(PlaceModel):
     required_inputs = ("images",)
 
-    def __init__(self, grid: tuple[int, int] = (4, 8)):
+    def __init__(self, grid: tuple[int, int] = (4, 8), intensity_weight: float = 0.1):
         super().__init__()
-        self.grid = grid
+        self.grid, self.intensity_weight = grid, intensity_weight
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 1, 3, 1, 1), persistent=False)
 
     def forward(self, batch: dict) -> dict:
         rgb = batch["images"] * self.std + self.mean  # (B, 6, 3, H, W) back to 0..1
         b, v = rgb.shape[:2]
-        cells = nn.functional.adaptive_avg_pool2d(rgb.flatten(0, 1), self.grid).view(b, v, 3, -1)
-        cells = cells / cells.mean(dim=-1, keepdim=True).clamp(min=1e-3)  # per image: cancel exposure and cast
-        return {"descriptor": _l2((cells - 1).flatten(1))}
+        cells = nn.functional.adaptive_avg_pool2d(rgb.flatten(0, 1), self.grid).view(b, v, 3, -1).clamp(min=1e-3)
+        # Chromaticity (the colour with its brightness divided out) carries the facades' hues whatever the
+        # exposure and shading; a light touch of brightness keeps the skyline. Both relative to the frame's
+        # mean over all six views, which cancels exposure and colour cast but keeps each view's own colours
+        # (dividing each image by its own mean would erase the hue of the facade that fills it).
+        brightness = cells.sum(dim=2, keepdim=True)
+        chroma = cells / brightness
+        chroma = chroma - chroma.mean(dim=(1, 3), keepdim=True)
+        brightness = brightness / brightness.mean(dim=(1, 3), keepdim=True) - 1
+        features = torch.cat([chroma.flatten(1), self.intensity_weight * brightness.flatten(1)], 1)
+        # Signed square root (power normalisation): no single large cell, a sky or a bright wall, dominates.
+        return {"descriptor": _l2(features.sign() * features.abs().sqrt())}
 
 
 class HandcraftedFusion(PlaceModel):
     required_inputs = ("points", "images")
 
-    def __init__(self, lidar_weight: float = 0.5, **lidar_kwargs):
+    def __init__(self, lidar_weight: float = 0.6, **lidar_kwargs):
         super().__init__()
         self.lidar, self.camera = ScanContextLidar(**lidar_kwargs), ColourLayoutCamera()
         self.lidar_weight = lidar_weight
