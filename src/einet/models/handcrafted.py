@@ -71,8 +71,9 @@ class ColourLayoutCamera(PlaceModel):
         cells = nn.functional.adaptive_avg_pool2d(rgb.flatten(0, 1), self.grid).view(b, v, 3, -1).clamp(min=1e-3)
         # Chromaticity (the colour with its brightness divided out) carries the facades' hues whatever the
         # exposure and shading; a light touch of brightness keeps the skyline. Both relative to the frame's
-        # mean over all six views, which cancels exposure and colour cast but keeps each view's own colours
-        # (dividing each image by its own mean would erase the hue of the facade that fills it).
+        # mean over all six views, which cancels exposure exactly and a colour cast to first order but keeps
+        # each view's own colours (dividing each image by its own mean would erase the hue of the facade
+        # that fills it).
         brightness = cells.sum(dim=2, keepdim=True)
         chroma = cells / brightness
         chroma = chroma - chroma.mean(dim=(1, 3), keepdim=True)

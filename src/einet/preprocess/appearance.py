@@ -48,10 +48,10 @@ def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.nda
     caller has it already.
     """
     n_cams, h, w = images.shape[:3]
-    if projection is None:
-        projection = project_to_cameras(points, intrinsics, lidar_to_cams, (w, h), min_depth)
     if n_cams > 8:
         raise ValueError(f"render_appearance: {n_cams} cameras; the camera index is packed into 3 bits (at most 8)")
+    if projection is None:
+        projection = project_to_cameras(points, intrinsics, lidar_to_cams, (w, h), min_depth)
     p = projection
     # The camera nearest the image centre, for every point at once: a minimum per point over a key whose
     # high bits are the squared distance to the centre (non-negative float32 bits order like the values) and
