@@ -21,13 +21,10 @@ class CameraProjection:
     u: np.ndarray  # (M,) float32 continuous pixel coordinates: pixel (row, col) covers [col, col+1) x [row, row+1)
     v: np.ndarray
     depth: np.ndarray  # (M,) metres along the camera's z axis
-    width: int  # the image size the entries were kept for
-    height: int
 
     def scaled(self, sx: float, sy: float) -> CameraProjection:
         """The same projection for images resized by (sx, sy)."""
-        return CameraProjection(self.camera, self.point, self.u * sx, self.v * sy, self.depth,
-                                round(self.width * sx), round(self.height * sy))
+        return CameraProjection(self.camera, self.point, self.u * sx, self.v * sy, self.depth)
 
 
 def project_to_cameras(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
@@ -56,5 +53,4 @@ def project_to_cameras(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams
     inside &= v < height
     pair = np.flatnonzero(inside)  # ascending: camera by camera, points in order
     camera, point = np.divmod(pair, n)
-    return CameraProjection(camera, point, u.reshape(-1)[pair], v.reshape(-1)[pair], z.reshape(-1)[pair],
-                            width, height)
+    return CameraProjection(camera, point, u.reshape(-1)[pair], v.reshape(-1)[pair], z.reshape(-1)[pair])

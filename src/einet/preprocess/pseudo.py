@@ -56,14 +56,15 @@ def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_
             drop |= ~valid
         pixel = (pixel + torch.arange(b, device=depth.device).view(b, 1, 1, 1) * hw).reshape(-1)
         if not differentiable:
-            return _nearest_by_bits(pixel, rng, drop, b * hw).reshape(b, 1, spec.height, spec.width)
+            best = _nearest_by_bits(pixel, rng, drop, _empty_bits(b * hw, depth.device))
+            return _bits_to_image(best).reshape(b, 1, spec.height, spec.width)
         ranges = rng.masked_fill(drop, float("inf")).reshape(-1)  # dropped points never win
         out = torch.full((b * hw,), float("inf"), dtype=dtype, device=depth.device)
         out = out.scatter_reduce(0, pixel, ranges, reduce="amin", include_self=True)
         return out.masked_fill(torch.isinf(out), -1.0).reshape(b, 1, spec.height, spec.width)
 
     # CPU inference: bands of rows keep each pass's planes in the cache.
-    best = torch.full((b * hw,), _NONE, dtype=torch.int32, device=depth.device)
+    best = _empty_bits(b * hw, depth.device)
     with torch.no_grad():
         for i in range(b):
             for j in range(c):
@@ -75,20 +76,20 @@ def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_
                         drop |= ~valid[i, j, rows]
                     if i:
                         pixel += i * hw
-                    _nearest_by_bits(pixel.reshape(-1), rng, drop, b * hw, best)
+                    _nearest_by_bits(pixel.reshape(-1), rng, drop, best)
     return _bits_to_image(best).reshape(b, 1, spec.height, spec.width)
 
 
-def _nearest_by_bits(pixel: torch.Tensor, rng: torch.Tensor, drop: torch.Tensor, n_pixels: int,
-                     best: torch.Tensor | None = None) -> torch.Tensor:
-    """Scatter-min of float32 ranges as int32 bit patterns (non-negative floats order like them, and an
-    int32 scatter-min is several times faster than a float one on the CPU). With `best`, accumulate into it
-    (returns it); without, return the finished image."""
+def _empty_bits(n_pixels: int, device) -> torch.Tensor:
+    return torch.full((n_pixels,), _NONE, dtype=torch.int32, device=device)
+
+
+def _nearest_by_bits(pixel: torch.Tensor, rng: torch.Tensor, drop: torch.Tensor, best: torch.Tensor
+                     ) -> torch.Tensor:
+    """Scatter-min of float32 ranges into `best` as int32 bit patterns (non-negative floats order like them,
+    and an int32 scatter-min is several times faster than a float one on the CPU); returns `best`."""
     bits = rng.view(torch.int32).masked_fill_(drop, _NONE).reshape(-1)
-    if best is not None:
-        return best.scatter_reduce_(0, pixel, bits, reduce="amin")
-    best = torch.full((n_pixels,), _NONE, dtype=torch.int32, device=rng.device)
-    return _bits_to_image(best.scatter_reduce_(0, pixel, bits, reduce="amin"))
+    return best.scatter_reduce_(0, pixel, bits, reduce="amin")
 
 
 def _bits_to_image(best: torch.Tensor) -> torch.Tensor:
