@@ -15,7 +15,7 @@ from einet.experiments.demo import DEMO, run_demo
 ONE_STEP = dict(preset="tiny", epochs=1, steps_per_epoch=1, lr=1e-4)
 
 
-def test_every_table_is_written(tiny_world, tmp_path):
+def test_every_table_is_written(tiny_world, tmp_path, monkeypatch):
     cfg = ExperimentConfig(**ONE_STEP, table1=("ot", "cvtnet"), fig3=("ot",), table2=("ot",), table3=("ot",),
                            floor=("scan_context_lidar",))
     result = run_experiments(tiny_world, "v1.0-trainval", tmp_path / "report", cfg, progress=False)
@@ -40,10 +40,15 @@ def test_every_table_is_written(tiny_world, tmp_path):
 
     # A second run reuses the splits, the cache and the runs: no new checkpoint, the same numbers.
     run = root / "runs" / "supervised" / "ot" / "checkpoints" / "epoch_001.safetensors"
-    stamp = run.stat().st_mtime_ns
+    floor = next((root / "scores").glob("*/scan_context_lidar/results.json"))
+    stamp, floor_stamp = run.stat().st_mtime_ns, floor.stat().st_mtime_ns
     again = run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
-    assert run.stat().st_mtime_ns == stamp
+    assert run.stat().st_mtime_ns == stamp and floor.stat().st_mtime_ns == floor_stamp
     assert again["results"]["I"]["ot"]["locations"] == result["results"]["I"]["ot"]["locations"]
+    # Scores of a training-free model are recomputed once the models' code has changed.
+    monkeypatch.setattr("einet.experiments.runs.code_fingerprint", lambda: "changed")
+    run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
+    assert floor.stat().st_mtime_ns != floor_stamp and json.loads(floor.read_text())["model_code"] == "changed"
     # Changed settings for an existing run are refused instead of silently mixing them.
     with pytest.raises(EINetError, match="trained with other settings"):
         run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), lr=1e-3), progress=False)

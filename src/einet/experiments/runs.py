@@ -15,7 +15,7 @@ import torch
 from ..data import FrameLoader
 from ..errors import EINetError
 from ..evaluate.run import evaluate_model, evaluate_run
-from ..models import create_model, has_presets
+from ..models import code_fingerprint, create_model, has_presets
 from ..nuscenes import NuScenesReader
 from ..nuscenes.schema import LOCATION_ABBR
 from ..train.checkpoint import latest_epoch
@@ -66,11 +66,16 @@ def run_scores(ws: Workspace, trained: tuple[Path, int], split: Path, ns, locati
 
 def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, ns, locations,
                  untrained: bool = False, query_set: str = "test") -> dict:
-    """A training-free model, or a learned one at its initialisation (as training would start it)."""
+    """A training-free model, or a learned one at its initialisation (as training would start it).
+
+    Reused from disk only when the models' code is the one that computed it (nothing is trained here, so a
+    changed descriptor would otherwise keep its old scores).
+    """
     name = f"{model} (untrained)" if untrained else model
     out = ws.root / "scores" / _tag(split, query_set, locations) / (f"{model}-untrained" if untrained else model)
+    code = code_fingerprint()
     old = _reusable(out, split, ns)
-    if old is not None:
+    if old is not None and old.get("model_code") == code:
         return old
     torch.manual_seed(cfg.seed)
     net = create_model(model, preset=cfg.preset) if has_presets(model) else create_model(model)
@@ -78,7 +83,8 @@ def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, 
     if untrained:
         loader.check_model(net, model)
         initialise(net, loader, split, cfg.seed)
-    return evaluate_model(net, name, loader, split, out, query_set, ns, figure=False, locations=locations)
+    return evaluate_model(net, name, loader, split, out, query_set, ns, figure=False, locations=locations,
+                          info={"model_code": code})
 
 
 def _reusable(out: Path, split: Path, ns) -> dict | None:

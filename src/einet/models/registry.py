@@ -34,6 +34,18 @@ def has_presets(name: str) -> bool:
     return "preset" in inspect.signature(_REGISTRY[name]).parameters
 
 
+def code_fingerprint() -> str:
+    """A hash of the source of every model module: scores saved with it are stale once any model changes."""
+    import hashlib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
 def create_model(name: str, **overrides):
     _import_all()
     if name not in _REGISTRY:
