@@ -65,6 +65,19 @@ def test_colour_layout_keeps_the_hue_of_a_facade_that_fills_a_view():
     assert float(a @ b.T) < 0.5
 
 
+def test_colour_layout_is_the_same_for_a_street_driven_the_other_way(batch):
+    # A half turn of the vehicle moves each view to the opposite camera of the ring.
+    model = create_model("colour_layout_camera")
+    images = batch["images"]
+    base = model({"images": images})["descriptor"]
+    reversed_drive = model({"images": images.roll(3, dims=1)})["descriptor"]
+    assert torch.allclose(base, reversed_drive, atol=1e-5)
+    quarter_turn = model({"images": images.roll(1, dims=1)})["descriptor"]  # not a symmetry of the ring
+    assert not torch.allclose(base, quarter_turn, atol=1e-3)
+    with pytest.raises(ValueError, match="5 views"):
+        model({"images": images[:, :5]})
+
+
 def test_unknown_model_is_named():
     with pytest.raises(KeyError, match="unknown model 'nope'"):
         create_model("nope")

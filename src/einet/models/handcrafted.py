@@ -5,7 +5,8 @@
   is a circular shift of the sectors, which leaves those magnitudes unchanged);
 - `colour_layout_camera`: the six images as coarse grids of mean colour, as chromaticity and (lightly
   weighted) brightness relative to the frame's mean, so exposure and colour cast cancel out but the hues
-  of the facades stay; signed square root, then L2;
+  of the facades stay; each view paired with the opposite one of the ring (sum and absolute difference),
+  so a street driven the other way gives the same descriptor; signed square root, then L2;
 - `handcrafted_fusion`: both, each L2-normalised, concatenated with a modality weight.
 They have no parameters; `forward(batch)` follows the model interface of the registry.
 """
@@ -59,9 +60,9 @@ class ScanContextLidar(PlaceModel):
 class ColourLayoutCamera(PlaceModel):
     required_inputs = ("images",)
 
-    def __init__(self, grid: tuple[int, int] = (4, 8), intensity_weight: float = 0.1):
+    def __init__(self, grid: tuple[int, int] = (4, 8), intensity_weight: float = 0.1, direction_invariant: bool = True):
         super().__init__()
-        self.grid, self.intensity_weight = grid, intensity_weight
+        self.grid, self.intensity_weight, self.direction_invariant = grid, intensity_weight, direction_invariant
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 1, 3, 1, 1), persistent=False)
 
@@ -78,9 +79,27 @@ class ColourLayoutCamera(PlaceModel):
         chroma = cells / brightness
         chroma = chroma - chroma.mean(dim=(1, 3), keepdim=True)
         brightness = brightness / brightness.mean(dim=(1, 3), keepdim=True) - 1
-        features = torch.cat([chroma.flatten(1), self.intensity_weight * brightness.flatten(1)], 1)
+        features = torch.cat([chroma, self.intensity_weight * brightness], 2)  # (B, V, 4, cells)
+        if self.direction_invariant:
+            features = self.pair_opposite_views(features)
+        features = features.flatten(1)
         # Signed square root (power normalisation): no single large cell, a sky or a bright wall, dominates.
         return {"descriptor": _l2(features.sign() * features.abs().sqrt())}
+
+    @staticmethod
+    def pair_opposite_views(features: torch.Tensor) -> torch.Tensor:
+        """(B, V, ...) per-view features of a ring of V cameras -> (B, V, ...) invariant to a half turn.
+
+        Driving a street the other way, the rear camera sees what the front camera saw before (and the
+        rear-left what the front-right saw, ...): a shift by half the ring. The sum and the absolute
+        difference of each view and its opposite do not change under that shift, and keep how the two differ.
+        """
+        views = features.shape[1]
+        if views % 2:
+            raise ValueError(f"colour_layout_camera: {views} views; pairing opposite views needs an even ring")
+        half = views // 2
+        opposite = features.roll(half, dims=1)
+        return torch.cat([(features + opposite)[:, :half], (features - opposite).abs()[:, :half]], 1)
 
 
 class HandcraftedFusion(PlaceModel):
