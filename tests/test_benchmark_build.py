@@ -63,6 +63,19 @@ def test_strict_protocol_database_is_before_the_threshold(tables_world, tmp_path
     assert not db_days & set(np.floor((s["test"].timestamps - first) / 86400e6).tolist())
 
 
+def test_strict_protocol_draws_training_positives_from_other_drives(tables_world, tmp_path):
+    reader = NuScenesReader(tables_world, VERSION)
+    log_of = {t: reader.scenes[reader.scene_index[i]].log_token for i, t in enumerate(reader.sample_tokens)}
+    m = {p: _build(tables_world, tmp_path / p, protocol=p) for p in ("paper", "strict")}
+    strict, paper = load_set(tmp_path / "strict", LOC, "train"), load_set(tmp_path / "paper", LOC, "train")
+    assert all(log_of[p] != log_of[q] for q, pos in zip(strict.tokens, strict.positives) for p in pos)
+    assert sum(len(pos) == 2 for pos in strict.positives) > 0  # revisits within 9 m exist across drives
+    short = sum(len(pos) < 2 for pos in strict.positives)
+    assert m["strict"]["locations"][LOC]["train_with_too_few_positives"] == short
+    # The paper protocol keeps the released scripts' draw, own drive included.
+    assert any(log_of[p] == log_of[q] for q, pos in zip(paper.tokens, paper.positives) for p in pos)
+
+
 def test_self_supervised_tuples_are_temporal(tables_world, tmp_path):
     m = _build(tables_world, tmp_path / "ss", scheme="self-supervised")
     s = _sets(tmp_path / "ss")

@@ -21,7 +21,8 @@ from ..io import write_json
 from ..nuscenes.schema import LOCATION_ABBR
 from .split import LocationSplit, QuerySet
 
-FORMAT = "nusc-pr/1"
+# 2: strict supervised splits draw training positives from other drives (1 drew them from any).
+FORMAT = "nusc-pr/2"
 SETS = ("database", "train", "val", "test")
 
 

@@ -5,7 +5,10 @@ threshold that are not in the database are training queries; after it, 25 % vali
 queries; ground truth = database frames within 9 m (2-D); each training query gets 2 positives within 9 m
 and 4 negatives beyond 18 m.
 strict protocol: the database holds only frames from before the threshold, so a test query can never be
-matched by a frame of its own drive.
+matched by a frame of its own drive; and a training query's positives come from other drives (logs) than
+its own, so training matches across drives as testing does. Without that most positives are frames of
+the query's own scene seconds apart, which teach nothing about change over months; queries with fewer
+than 2 such positives are counted in the manifest and skipped by training.
 """
 
 from __future__ import annotations
@@ -42,7 +45,10 @@ def build_supervised(frames: LocationFrames, cfg: SplitConfig, location_number: 
     positives, negatives = [], []
     pos_rng, neg_rng = stream(_POS), stream(_NEG)
     near = radius_ground_truth(db_xy, xy[train], cfg.positive_distance)
+    log_of = np.unique(frames.log_tokens, return_inverse=True)[1][frames.scene] if len(frames) else None
     for q, candidates in zip(train, near):
+        if cfg.protocol == "strict":
+            candidates = candidates[log_of[database[candidates]] != log_of[q]]
         positives.append(database[choose(pos_rng, candidates, cfg.n_positives)])
         negatives.append(database[choose_far(neg_rng, db_xy, xy[q], cfg.negative_distance, cfg.n_negatives)]
                          if len(database) else np.zeros(0, np.int64))

@@ -17,6 +17,7 @@ import msgspec
 
 from ..benchmark import SplitConfig, build
 from ..benchmark.build import dataset_fingerprint
+from ..benchmark.files import FORMAT
 from ..errors import EINetError
 from ..models.einet import einet_config
 from ..nuscenes import NuScenesReader
@@ -42,7 +43,8 @@ def _split(reader: NuScenesReader, dataroot: str, version: str, cfg: SplitConfig
     if manifest_path.is_file():
         old = msgspec.json.decode(manifest_path.read_bytes())
         same_cfg = old.get("config") == msgspec.json.decode(msgspec.json.encode(cfg.to_dict()))
-        if same_cfg and old.get("dataset_fingerprint") == dataset_fingerprint(reader):
+        current = same_cfg and old.get("format") == FORMAT  # an older format is rebuilt, not refused
+        if current and old.get("dataset_fingerprint") == dataset_fingerprint(reader):
             return out
     build(dataroot, version, cfg, out, reader=reader)
     return out
