@@ -16,8 +16,9 @@ from .report import run_experiments
 
 # The strict protocol: under the paper's, a test query's own drive sits in the database and every method,
 # even the training-free ones, is near 100 % on the synthetic world. Budgets fit the 20-minute target on two
-# CPU cores, world generation included: one epoch (every training tuple once) costs ~10 s for OT, ~2.5-3
-# min for tiny LCPR or EINet. A higher learning rate than the paper's 1e-5: one epoch, not 20.
+# CPU cores, world generation included: one epoch (every training tuple once, 77 on boston-seaport) costs
+# ~7 s for OT, ~2 min for tiny LCPR or EINet. A higher learning rate than the paper's 1e-5: one epoch, not
+# 20 (a second epoch measured no better on this world's 77 tuples, and costs 4 minutes).
 DEMO = ExperimentConfig(
     preset="tiny", protocol="strict", tables=("I",), table1=("ot", "lcpr", "einet"), untrained=("einet",),
     epochs=1, lr=1e-4, lr_step=100, budgets={"ot": {"epochs": 4}})
