@@ -47,6 +47,19 @@ def test_foreign_and_damaged_checkpoints_are_refused(inputs, tmp_path):
         _run(inputs, tmp_path / "r", 2, resume=True)
 
 
+def test_resume_on_other_training_tuples_is_refused(inputs, tmp_path):
+    from einet.cli import main as cli
+
+    world, split, cache = inputs
+    _run(inputs, tmp_path / "r", 1)
+    other = tmp_path / "split-seed2"  # the same frames, other draws of positives and negatives
+    assert cli(["benchmark", "build", "--dataroot", str(world), "--locations", "boston-seaport", "--seed", "2",
+                "--out", str(other)]) == 0
+    cfg = TrainConfig(preset="tiny", epochs=2, lr=1e-4, steps_per_epoch=2, validate=False)
+    with pytest.raises(EINetError, match="trained on a split with content sha256 .* but .*split-seed2"):
+        train(world, "v1.0-trainval", other, cache, tmp_path / "r", cfg, resume=True, progress=False, **SMALLER)
+
+
 def test_cli_trains_validates_and_refuses_a_cache_of_another_resolution(inputs, tmp_path, capsys):
     world, split, cache = inputs
     args = ["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--preset", "tiny",

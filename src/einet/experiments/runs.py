@@ -20,7 +20,7 @@ from ..nuscenes import NuScenesReader
 from ..nuscenes.schema import LOCATION_ABBR
 from ..train.checkpoint import latest_epoch
 from ..train.config import TrainConfig
-from ..train.loop import initialise, train
+from ..train.loop import check_trained_on, initialise, train
 from .config import ExperimentConfig
 from .workspace import Workspace
 
@@ -43,6 +43,7 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
         wanted = msgspec.json.decode(msgspec.json.encode(tc.to_dict()))
         if {k: v for k, v in stored.items() if k != "epochs"} != {k: v for k, v in wanted.items() if k != "epochs"}:
             raise EINetError(f"{run} was trained with other settings ({stored}); delete it or use another --out")
+        check_trained_on(run, split)  # a rebuilt split (new data, new format) has other training tuples
         if last >= tc.epochs:
             return run, tc.epochs
     train(ws.dataroot, ws.version, split, ws.cache, run, tc, resume=last is not None, progress=progress)

@@ -14,6 +14,7 @@ import csv
 import time
 from pathlib import Path
 
+import msgspec
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -87,6 +88,15 @@ def _append_csv(path: Path, row: dict) -> None:
         writer.writerow(row)
 
 
+def check_trained_on(run: Path, split: Path) -> None:
+    """Refuse a run whose earlier epochs were trained on other training tuples than `split` holds now."""
+    stored = msgspec.json.decode((run / "run.json").read_bytes()).get("split_sha256")
+    current = load_manifest(split)["content_sha256"]
+    if stored != current:
+        raise EINetError(f"{run} was trained on a split with content sha256 {str(stored)[:16]}, but {split} has "
+                         f"{current[:16]} (rebuilt or another split); delete the run or use another --out")
+
+
 def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Path, run: str | Path,
           cfg: TrainConfig, resume: bool = False, progress: bool = True, **model_overrides) -> dict:
     run, split = Path(run), Path(split)
@@ -95,13 +105,14 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     name = f"{cfg.model}/{cfg.preset}"
     model = create_model(cfg.model, preset=cfg.preset, **model_overrides)
     trainable(model, cfg.model)
+    manifest = load_manifest(split)
     meta = {"model": cfg.model, "preset": cfg.preset, "overrides": model_overrides, "train": cfg.to_dict(),
-            "split": str(split), "cache": str(cache)}
+            "split": str(split), "split_sha256": manifest["content_sha256"], "cache": str(cache)}
     reader = NuScenesReader(dataroot, version)
     check_same_data(reader, split, cache)
     loader = FrameLoader(reader, cache)
     loader.check_model(model, name)
-    split_cfg = load_manifest(split)["config"]
+    split_cfg = manifest["config"]
     positives, negatives = split_cfg["n_positives"], split_cfg["n_negatives"]
     # Tuples short of positives or negatives (a sparse database) cannot form the fixed-size batch: skipped.
     unknown = sorted(set(cfg.locations) - set(split_cfg["locations"]))
@@ -119,6 +130,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
         last = latest_epoch(run)
         if last is None:
             raise EINetError(f"{run}: nothing to resume (no checkpoints)")
+        check_trained_on(run, split)
         load_checkpoint(run, last, model, optimizer, scheduler,
                         expect={"model": cfg.model, "preset": cfg.preset, "overrides": model_overrides})
         start = last
