@@ -91,7 +91,8 @@ def load_manifest(split_dir: str | Path) -> dict:
         raise EINetError(f"{path}: not a NUSC-PR split (no manifest.json); build one with `einet benchmark build`")
     manifest = msgspec.json.decode(path.read_bytes())
     if manifest.get("format") != FORMAT:
-        raise EINetError(f"{path}: format {manifest.get('format')!r} is not {FORMAT!r}")
+        raise EINetError(f"{path}: format {manifest.get('format')!r} is not {FORMAT!r}; rebuild the split "
+                         "with `einet benchmark build`")
     return manifest
 
 

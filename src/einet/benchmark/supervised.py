@@ -45,9 +45,10 @@ def build_supervised(frames: LocationFrames, cfg: SplitConfig, location_number: 
     positives, negatives = [], []
     pos_rng, neg_rng = stream(_POS), stream(_NEG)
     near = radius_ground_truth(db_xy, xy[train], cfg.positive_distance)
-    log_of = np.unique(frames.log_tokens, return_inverse=True)[1][frames.scene] if len(frames) else None
+    strict = cfg.protocol == "strict" and len(frames) > 0
+    log_of = np.unique(frames.log_tokens, return_inverse=True)[1][frames.scene] if strict else None
     for q, candidates in zip(train, near):
-        if cfg.protocol == "strict":
+        if strict:
             candidates = candidates[log_of[database[candidates]] != log_of[q]]
         positives.append(database[choose(pos_rng, candidates, cfg.n_positives)])
         negatives.append(database[choose_far(neg_rng, db_xy, xy[q], cfg.negative_distance, cfg.n_negatives)]

@@ -43,8 +43,8 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
         wanted = msgspec.json.decode(msgspec.json.encode(tc.to_dict()))
         if {k: v for k, v in stored.items() if k != "epochs"} != {k: v for k, v in wanted.items() if k != "epochs"}:
             raise EINetError(f"{run} was trained with other settings ({stored}); delete it or use another --out")
-        check_trained_on(run, split)  # a rebuilt split (new data, new format) has other training tuples
         if last >= tc.epochs:
+            check_trained_on(run, split)  # a rebuilt split (new data, new format) has other training tuples
             return run, tc.epochs
     train(ws.dataroot, ws.version, split, ws.cache, run, tc, resume=last is not None, progress=progress)
     return run, tc.epochs

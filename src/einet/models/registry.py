@@ -8,6 +8,7 @@ loader feeds every model.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 _REGISTRY: dict[str, Callable] = {}
@@ -34,6 +35,7 @@ def has_presets(name: str) -> bool:
     return "preset" in inspect.signature(_REGISTRY[name]).parameters
 
 
+@functools.cache  # the source does not change while the process runs
 def code_fingerprint() -> str:
     """A hash of the source of every model module: scores saved with it are stale once any model changes."""
     import hashlib
