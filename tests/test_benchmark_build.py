@@ -59,6 +59,7 @@ def test_strict_protocol_database_is_before_the_threshold(tables_world, tmp_path
     first = NuScenesReader(tables_world, VERSION).timestamps.min()
     assert ((s["database"].timestamps - first) / 86400e6 < 105).all()
     assert ((s["test"].timestamps - first) / 86400e6 >= 105).all()
+    assert ((s["train"].timestamps - first) / 86400e6 < 105).all()
     db_days = set(np.floor((s["database"].timestamps - first) / 86400e6).tolist())
     assert not db_days & set(np.floor((s["test"].timestamps - first) / 86400e6).tolist())
 
@@ -69,6 +70,9 @@ def test_strict_protocol_draws_training_positives_from_other_drives(tables_world
     m = {p: _build(tables_world, tmp_path / p, protocol=p) for p in ("paper", "strict")}
     strict, paper = load_set(tmp_path / "strict", LOC, "train"), load_set(tmp_path / "paper", LOC, "train")
     assert all(log_of[p] != log_of[q] for q, pos in zip(strict.tokens, strict.positives) for p in pos)
+    # Strict: the database frames are training queries too (the printed Alg. 1); the paper's are disjoint.
+    assert set(load_set(tmp_path / "strict", LOC, "database").tokens) < set(strict.tokens)
+    assert not set(load_set(tmp_path / "paper", LOC, "database").tokens) & set(paper.tokens)
     assert sum(len(pos) == 2 for pos in strict.positives) > 0  # revisits within 9 m exist across drives
     short = sum(len(pos) < 2 for pos in strict.positives)
     assert m["strict"]["locations"][LOC]["train_with_too_few_positives"] == short

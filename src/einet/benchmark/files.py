@@ -22,7 +22,8 @@ from ..nuscenes.schema import LOCATION_ABBR
 from .split import LocationSplit, QuerySet
 
 # 2: strict supervised splits draw training positives from other drives (1 drew them from any).
-FORMAT = "nusc-pr/2"
+# 3: strict supervised splits also take the database frames as training queries.
+FORMAT = "nusc-pr/3"
 SETS = ("database", "train", "val", "test")
 
 

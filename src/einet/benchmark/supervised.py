@@ -5,10 +5,14 @@ threshold that are not in the database are training queries; after it, 25 % vali
 queries; ground truth = database frames within 9 m (2-D); each training query gets 2 positives within 9 m
 and 4 negatives beyond 18 m.
 strict protocol: the database holds only frames from before the threshold, so a test query can never be
-matched by a frame of its own drive; and a training query's positives come from other drives (logs) than
-its own, so training matches across drives as testing does. Without that most positives are frames of
-the query's own scene seconds apart, which teach nothing about change over months; queries with fewer
-than 2 such positives are counted in the manifest and skipped by training.
+matched by a frame of its own drive; a training query's positives come from other drives (logs) than its
+own, so training matches across drives as testing does (without that most positives are frames of the
+query's own scene seconds apart, which teach nothing about change over months); and every frame before
+the threshold is a training query, database frames included, as the printed Alg. 1 loops over the
+database set A. The released scripts' training queries are only the frames within 1 m of a database
+frame, on a driving car mostly the ones where it stood still: a few hundred tuples on the synthetic world
+where the database frames give several times more, all from before the threshold. Queries with fewer than
+2 positives are counted in the manifest and skipped by training.
 """
 
 from __future__ import annotations
@@ -35,7 +39,8 @@ def build_supervised(frames: LocationFrames, cfg: SplitConfig, location_number: 
     database = pool[greedy_database(xy[pool], cfg.distance_interval)] if len(pool) else np.zeros(0, np.int64)
     in_db = np.zeros(len(frames), bool)
     in_db[database] = True
-    train = np.flatnonzero(before & ~in_db)
+    strict = cfg.protocol == "strict" and len(frames) > 0
+    train = np.flatnonzero(before if strict else before & ~in_db)
     later = np.flatnonzero(~before & ~in_db)
     order = stream(_VAL).permutation(len(later))
     n_val = int(len(later) * cfg.val_ratio)
@@ -45,7 +50,6 @@ def build_supervised(frames: LocationFrames, cfg: SplitConfig, location_number: 
     positives, negatives = [], []
     pos_rng, neg_rng = stream(_POS), stream(_NEG)
     near = radius_ground_truth(db_xy, xy[train], cfg.positive_distance)
-    strict = cfg.protocol == "strict" and len(frames) > 0
     log_of = np.unique(frames.log_tokens, return_inverse=True)[1][frames.scene] if strict else None
     for q, candidates in zip(train, near):
         if strict:
