@@ -49,6 +49,13 @@ def test_every_table_is_written(tiny_world, tmp_path, monkeypatch):
     monkeypatch.setattr("einet.experiments.runs.code_fingerprint", lambda: "changed")
     run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
     assert floor.stat().st_mtime_ns != floor_stamp and json.loads(floor.read_text())["model_code"] == "changed"
+    # A run trained on an earlier version of a split the workspace has since rebuilt is trained again.
+    meta_path = root / "runs" / "supervised" / "ot" / "run.json"
+    meta = json.loads(meta_path.read_text())
+    current = meta["split_sha256"]
+    meta_path.write_text(json.dumps({**meta, "split_sha256": "0" * 64}))
+    run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
+    assert run.stat().st_mtime_ns != stamp and json.loads(meta_path.read_text())["split_sha256"] == current
     # Changed settings for an existing run are refused instead of silently mixing them.
     with pytest.raises(EINetError, match="trained with other settings"):
         run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), lr=1e-3), progress=False)

@@ -7,11 +7,14 @@
 
 from __future__ import annotations
 
+import shutil
+import sys
 from pathlib import Path
 
 import msgspec
 import torch
 
+from ..benchmark.files import load_manifest
 from ..data import FrameLoader
 from ..errors import EINetError
 from ..evaluate.run import evaluate_model, evaluate_run
@@ -20,7 +23,7 @@ from ..nuscenes import NuScenesReader
 from ..nuscenes.schema import LOCATION_ABBR
 from ..train.checkpoint import latest_epoch
 from ..train.config import TrainConfig
-from ..train.loop import check_trained_on, initialise, train
+from ..train.loop import initialise, train, trained_split
 from .config import ExperimentConfig
 from .workspace import Workspace
 
@@ -38,13 +41,17 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
     run = ws.root / "runs" / scheme / model
     tc = train_config(cfg, model)
     last = latest_epoch(run)
+    if last is not None and trained_split(run) != load_manifest(split)["content_sha256"]:
+        # The workspace rebuilt this split (new data or a new split format): its old runs learnt other tuples.
+        print(f"{run}: trained on an earlier version of {split.name}; training it again", file=sys.stderr)
+        shutil.rmtree(run)
+        last = None
     if last is not None:
         stored = msgspec.json.decode((run / "run.json").read_bytes())["train"]
         wanted = msgspec.json.decode(msgspec.json.encode(tc.to_dict()))
         if {k: v for k, v in stored.items() if k != "epochs"} != {k: v for k, v in wanted.items() if k != "epochs"}:
             raise EINetError(f"{run} was trained with other settings ({stored}); delete it or use another --out")
         if last >= tc.epochs:
-            check_trained_on(run, split)  # a rebuilt split (new data, new format) has other training tuples
             return run, tc.epochs
     train(ws.dataroot, ws.version, split, ws.cache, run, tc, resume=last is not None, progress=progress)
     return run, tc.epochs

@@ -88,10 +88,14 @@ def _append_csv(path: Path, row: dict) -> None:
         writer.writerow(row)
 
 
+def trained_split(run: Path) -> str | None:
+    """The content sha256 of the split a run's epochs were trained on."""
+    return msgspec.json.decode((run / "run.json").read_bytes()).get("split_sha256")
+
+
 def check_trained_on(run: Path, split: Path) -> None:
     """Refuse a run whose earlier epochs were trained on other training tuples than `split` holds now."""
-    stored = msgspec.json.decode((run / "run.json").read_bytes()).get("split_sha256")
-    current = load_manifest(split)["content_sha256"]
+    stored, current = trained_split(run), load_manifest(split)["content_sha256"]
     if stored != current:
         raise EINetError(f"{run} was trained on a split with content sha256 {str(stored)[:16]}, but {split} has "
                          f"{current[:16]} (rebuilt or another split); delete the run or use another --out")
