@@ -10,9 +10,9 @@ own, so training matches across drives as testing does (without that most positi
 query's own scene seconds apart, which teach nothing about change over months); and every frame before
 the threshold is a training query, database frames included, as the printed Alg. 1 loops over the
 database set A. The released scripts' training queries are only the frames within 1 m of a database
-frame, on a driving car mostly the ones where it stood still: a few hundred tuples on the synthetic world
-where the database frames give several times more, all from before the threshold. Queries with fewer than
-2 positives are counted in the manifest and skipped by training.
+frame, on a driving car mostly the ones where it stood still: 77 usable tuples on the small synthetic
+world's boston-seaport, 362 with the database frames. Queries with fewer than 2 positives are counted in
+the manifest and skipped by training.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""`einet demo`: the whole pipeline on the synthetic `small` world in about a quarter of an hour on a CPU.
+"""`einet demo`: the whole pipeline on the synthetic `small` world in under 20 minutes on a 2-core CPU.
 
 Generates the world (reused when it exists), builds NUSC-PR, preprocesses, trains OverlapTransformer,
 LCPR and EINet (tiny presets) for a fixed budget, scores them with EINet's untrained initialisation and
@@ -16,12 +16,12 @@ from .report import run_experiments
 
 # The strict protocol: under the paper's, a test query's own drive sits in the database and every method,
 # even the training-free ones, is near 100 % on the synthetic world. Budgets fit the 20-minute target on two
-# CPU cores, world generation included: one epoch (every training tuple once, 77 on boston-seaport) costs
-# ~7 s for OT, ~2 min for tiny LCPR or EINet. A higher learning rate than the paper's 1e-5: one epoch, not
-# 20 (a second epoch measured no better on this world's 77 tuples, and costs 4 minutes).
+# CPU cores, world generation included: boston-seaport has 362 training tuples; a step costs ~0.1 s for OT,
+# ~1.5 s for tiny LCPR or EINet, so OT sees every tuple 5 times and LCPR and EINet 120 of them once. A higher
+# learning rate than the paper's 1e-5 for so few steps.
 DEMO = ExperimentConfig(
     preset="tiny", protocol="strict", tables=("I",), table1=("ot", "lcpr", "einet"), untrained=("einet",),
-    epochs=1, lr=1e-4, lr_step=100, budgets={"ot": {"epochs": 4}})
+    epochs=1, steps_per_epoch=120, lr=1e-4, lr_step=100, budgets={"ot": {"epochs": 5, "steps_per_epoch": 0}})
 
 
 def run_demo(out: str | Path = "data/demo", workers: int = 2, progress: bool = True,
