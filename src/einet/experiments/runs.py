@@ -14,7 +14,6 @@ from pathlib import Path
 import msgspec
 import torch
 
-from ..benchmark.files import load_manifest
 from ..data import FrameLoader
 from ..errors import EINetError
 from ..evaluate.run import evaluate_model, evaluate_run
@@ -23,7 +22,7 @@ from ..nuscenes import NuScenesReader
 from ..nuscenes.schema import LOCATION_ABBR
 from ..train.checkpoint import latest_epoch
 from ..train.config import TrainConfig
-from ..train.loop import initialise, train, trained_split
+from ..train.loop import initialise, train, trained_on
 from .config import ExperimentConfig
 from .workspace import Workspace
 
@@ -41,7 +40,7 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
     run = ws.root / "runs" / scheme / model
     tc = train_config(cfg, model)
     last = latest_epoch(run)
-    if last is not None and trained_split(run) != load_manifest(split)["content_sha256"]:
+    if last is not None and not trained_on(run, split):
         # The workspace rebuilt this split (new data or a new split format): its old runs learnt other tuples.
         print(f"{run}: trained on an earlier version of {split.name}; training it again", file=sys.stderr)
         shutil.rmtree(run)

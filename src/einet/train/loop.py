@@ -88,14 +88,20 @@ def _append_csv(path: Path, row: dict) -> None:
         writer.writerow(row)
 
 
-def trained_split(run: Path) -> str | None:
-    """The content sha256 of the split a run's epochs were trained on."""
-    return msgspec.json.decode((run / "run.json").read_bytes()).get("split_sha256")
+def _split_hashes(run: Path, split: Path) -> tuple[str | None, str]:
+    """(the content sha256 of the split the run's epochs were trained on, that of `split` now)."""
+    stored = msgspec.json.decode((run / "run.json").read_bytes()).get("split_sha256")
+    return stored, load_manifest(split)["content_sha256"]
+
+
+def trained_on(run: Path, split: Path) -> bool:
+    stored, current = _split_hashes(run, split)
+    return stored == current
 
 
 def check_trained_on(run: Path, split: Path) -> None:
     """Refuse a run whose earlier epochs were trained on other training tuples than `split` holds now."""
-    stored, current = trained_split(run), load_manifest(split)["content_sha256"]
+    stored, current = _split_hashes(run, split)
     if stored != current:
         raise EINetError(f"{run} was trained on a split with content sha256 {str(stored)[:16]}, but {split} has "
                          f"{current[:16]} (rebuilt or another split); delete the run or use another --out")
