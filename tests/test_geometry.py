@@ -100,11 +100,23 @@ def test_range_image_torch_matches_numpy_and_has_gradients():
     pts = rng.uniform(-40, 40, size=(2, 3000, 3))
     pts[..., 2] *= 0.2
     spec = RangeImageSpec()
-    ref = range_image(pts, spec)
+    pts[:, 2000:2100] = pts[:, 1900:2000]  # exact ties: the lower index wins, on both paths
+    feats = rng.uniform(0, 1, size=(2, 3000, 2))
+    ref = range_image(pts, spec, features=feats)  # NumPy: the compiled loops
     t = torch.tensor(pts, requires_grad=True)
-    out = range_image(t, spec)
+    out = range_image(t, spec, features=torch.tensor(feats))
     np.testing.assert_allclose(out.detach().numpy(), ref, atol=1e-9)
-    out.clamp(min=0).sum().backward()
+    tied = set(np.round(ref[0, 1][ref[0, 0] >= 0], 12))
+    assert not tied & set(np.round(feats[0, 2000:2100, 0], 12)) and tied & set(np.round(feats[0, 1900:2000, 0], 12))
+    out[:, 0].clamp(min=0).sum().backward()
     winners = int((ref[:, 0] >= 0).sum())
     moved = int((t.grad.abs().sum(-1) > 0).sum())
     assert moved == winners  # exactly one point per filled pixel receives gradient
+
+
+def test_nearest_per_pixel_refuses_bins_outside_the_image():
+    from einet.geometry import nearest_per_pixel
+
+    assert nearest_per_pixel(np.array([2, 0, 2]), np.array([5.0, 1.0, 3.0]), 4).tolist() == [1, -1, 2, -1]
+    with pytest.raises(ValueError, match=r"\[0, 4\)"):
+        nearest_per_pixel(np.array([0, 4]), np.array([1.0, 1.0]), 4)

@@ -75,6 +75,26 @@ def test_camera_projection_keeps_the_pairs_inside_each_image():
         np.testing.assert_allclose(proj.depth[mine], depth[inside], rtol=1e-5)
 
 
+def test_rendering_colours_only_the_pixel_winners_and_changes_nothing():
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-30, 30, (4000, 3))
+    pts[:, 2] = rng.uniform(-3, 2, 4000)
+    turn = make_transform(np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]), np.zeros(3))
+    lidar_to_cams = np.stack([invert_transform(CAM_TO_LIDAR), invert_transform(turn @ CAM_TO_LIDAR)])
+    images = rng.integers(0, 256, (2, 36, 64, 3), dtype=np.uint8)
+    ks = np.stack([K, K])
+    kept = remove_close(pts)
+    rgb, visible = render_appearance(kept, images, ks, lidar_to_cams)  # every point coloured
+    features = np.concatenate([rgb, visible[:, None]], 1)
+    expected = range_image(kept.astype(np.float32), LIDAR_RANGE_SPEC, features=features)
+    got = rendered_range_image(pts, images, ks, lidar_to_cams)
+    np.testing.assert_array_equal(got, expected)
+    assert 100 < (got[4] == 1).sum() < (got[0] > 0).sum()  # some pixels coloured, not all
+    partial, seen = render_appearance(kept, images, ks, lidar_to_cams, needed=np.arange(len(kept)) < 100)
+    assert not seen[100:].any() and (partial[100:] == 0).all()
+    assert (seen[:100] == visible[:100]).all() and np.array_equal(partial[:100], rgb[:100])
+
+
 def test_bilinear_sampling_by_hand():
     from einet.preprocess.appearance import bilinear
 
@@ -86,6 +106,11 @@ def test_bilinear_sampling_by_hand():
     out = bilinear(stack, u, v, np.array([0, 0, 0, 0, h * w]))
     # value = 10 * (u - 0.5) + (v - 0.5), clamped to the image; the last sample reads the second image.
     assert np.allclose(out[:, 0], [0, 5, 43, 40, 121.5]) and np.allclose(out[:, 0], out[:, 2])
+    into = np.zeros((7, 3), np.float32)  # straight into given rows, scaled
+    bilinear(stack, u, v, np.array([0, 0, 0, 0, h * w]), rows=np.array([6, 0, 1, 2, 3]), out=into, scale=0.5)
+    assert np.allclose(into[[6, 0, 1, 2, 3], 0], out[:, 0] / 2) and (into[4:6] == 0).all()
+    with pytest.raises(ValueError, match="image offsets"):  # an offset past the last image
+        bilinear(stack, u[:1], v[:1], 2 * h * w)
 
 
 def test_pseudo_depth_range_image_by_hand_and_gradients():

@@ -7,10 +7,12 @@ same type; torch inputs keep their device and autograd graph.
 
 from .projection import (
     RangeImageSpec,
+    image_of_winners,
     nearest_per_pixel,
     pinhole_project,
     range_image,
     range_image_to_points,
+    range_image_winners,
     spherical_project,
 )
 from .transforms import (
@@ -24,6 +26,6 @@ from .transforms import (
 
 __all__ = [
     "compose", "invert_transform", "make_transform", "matrix_to_quat", "quat_to_matrix", "transform_points",
-    "RangeImageSpec", "nearest_per_pixel", "pinhole_project", "range_image",
-    "range_image_to_points", "spherical_project",
+    "RangeImageSpec", "image_of_winners", "nearest_per_pixel", "pinhole_project", "range_image",
+    "range_image_to_points", "range_image_winners", "spherical_project",
 ]

@@ -17,6 +17,8 @@ import numpy as np
 from array_api_compat import array_namespace, is_torch_array
 from array_api_compat import device as _device
 
+from .compiled import gather_winners, nearest_in_pixels, scatter_nearest
+
 EMPTY = -1.0
 
 
@@ -91,7 +93,7 @@ def nearest_per_pixel(pixel, depth, n_pixels: int):
     pixel: (N,) int64 bin of each point; depth: (N,) its non-negative distance. No Python loop over points:
     one minimum per bin over a packed key, the float32 bit pattern of the depth (which orders like the depth
     itself) in the high word and the point's index in the low word, so the nearest point wins and ties go to
-    the lower index. torch: one scatter-min, on any device; NumPy: `np.minimum.at`, O(N) without a sort.
+    the lower index. torch: one scatter-min, on any device; NumPy: the same minimum in one compiled pass.
     """
     n = pixel.shape[0]
     if is_torch_array(pixel):
@@ -103,14 +105,11 @@ def nearest_per_pixel(pixel, depth, n_pixels: int):
         best = best.scatter_reduce(0, pixel, key, reduce="amin", include_self=True)
         empty = best == torch.iinfo(torch.int64).max
         return torch.where(empty, torch.full_like(best, -1), best & 0xFFFFFFFF)
-    if n >= 2**32:
-        raise ValueError(f"nearest_per_pixel: {n} points do not fit the 32-bit index of the packed key")
-    bits = np.maximum(np.asarray(depth, dtype=np.float32), 0).view(np.uint32).astype(np.uint64)
-    key = (bits << np.uint64(32)) | np.arange(n, dtype=np.uint64)
-    none = np.iinfo(np.uint64).max
-    best = np.full(n_pixels, none, dtype=np.uint64)
-    np.minimum.at(best, pixel, key)
-    return np.where(best == none, -1, (best & np.uint64(0xFFFFFFFF)).astype(np.int64))
+    pixel = np.asarray(pixel, dtype=np.int64)
+    if n and (pixel.min() < 0 or pixel.max() >= n_pixels):  # the compiled loop does not check its bounds
+        raise ValueError(f"nearest_per_pixel: bins must lie in [0, {n_pixels}), got {pixel.min()}..{pixel.max()}")
+    bits = np.maximum(np.asarray(depth, dtype=np.float32), 0).view(np.uint32)
+    return scatter_nearest(pixel, bits, n_pixels)
 
 
 def range_image(points, spec: RangeImageSpec, features=None, valid=None):
@@ -121,30 +120,62 @@ def range_image(points, spec: RangeImageSpec, features=None, valid=None):
     Returns (..., 1 + C, H, W): channel 0 is the range in metres; every channel is −1 where no point fell.
     Gradients flow from the output to the ranges (hence to the points) and to the features.
     """
+    winner, rng = range_image_winners(points, spec, valid)
+    return image_of_winners(winner, rng, spec, features)
+
+
+def range_image_winners(points, spec: RangeImageSpec, valid=None):
+    """The nearest point of each pixel: winner (..., H*W) int64 (−1 where empty) and ranges (..., N).
+
+    The first half of `range_image`, for callers that need only the winning points' values (appearance
+    rendering samples colours for those alone).
+    """
     xp = array_namespace(points)
     batched = points.ndim == 3
     if not batched:
         points = points[None]
-        features = None if features is None else features[None]
         valid = None if valid is None else valid[None]
     b, n = points.shape[0], points.shape[1]
     rows, cols, rng, ok = spherical_project(points, spec)
     if valid is not None:
         ok = ok & valid
     hw = spec.height * spec.width
-    offset = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * hw, (b, 1))
-    pixel = rows * spec.width + cols + offset
-    trash = b * hw  # invalid points land in one extra bin that is dropped
-    pixel = xp.where(ok, pixel, xp.full_like(pixel, trash))
-    flat_rng = xp.reshape(rng, (b * n,))
-    winner = nearest_per_pixel(xp.reshape(pixel, (b * n,)), flat_rng, trash + 1)[:trash]
+    if not is_torch_array(points):  # one compiled pass: NumPy's temporaries would cost more than the work
+        winner = nearest_in_pixels(*(np.ascontiguousarray(a) for a in (rows, cols, rng, ok)), spec.width, hw)
+    else:
+        offset = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * hw, (b, 1))
+        pixel = rows * spec.width + cols + offset
+        trash = b * hw  # invalid points land in one extra bin that is dropped
+        pixel = xp.where(ok, pixel, xp.full_like(pixel, trash))
+        winner = nearest_per_pixel(xp.reshape(pixel, (b * n,)), xp.reshape(rng, (b * n,)), trash + 1)[:trash]
+        winner = xp.reshape(winner, (b, hw))
+        first = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * n, (b, 1))
+        winner = xp.where(winner >= 0, winner - first, winner)  # indices within each scan, as from NumPy
+    return (winner, rng) if batched else (winner[0], rng[0])
+
+
+def image_of_winners(winner, rng, spec: RangeImageSpec, features=None):
+    """(..., 1 + C, H, W) image of the winners' ranges (..., N) and features (..., N, C), −1 where empty."""
+    xp = array_namespace(rng)
+    batched = rng.ndim == 2
+    if not batched:
+        winner, rng = winner[None], rng[None]
+        features = None if features is None else features[None]
+    b, n = rng.shape
+    if not is_torch_array(rng):
+        rest = np.zeros((b, n, 0), rng.dtype) if features is None else np.ascontiguousarray(features, dtype=rng.dtype)
+        out = gather_winners(np.ascontiguousarray(winner), np.ascontiguousarray(rng), rest, EMPTY)
+        out = out.reshape(b, -1, spec.height, spec.width)
+        return out if batched else out[0]
     hit = winner >= 0
-    safe = xp.where(hit, winner, xp.zeros_like(winner))
-    values = xp.reshape(flat_rng, (b * n, 1))
+    flat_winner = xp.reshape(xp.where(hit, winner, xp.zeros_like(winner)) + xp.reshape(
+        xp.arange(b, dtype=xp.int64, device=_device(rng)) * n, (b, 1)), (-1,))
+    values = xp.reshape(rng, (b * n, 1))
     if features is not None:  # one row gather for every channel: the winner's range and its features
         values = xp.concat([values, xp.astype(xp.reshape(features, (b * n, features.shape[-1])), values.dtype)],
                            axis=1)
-    taken = xp.where(hit[:, None], xp.take(values, safe, axis=0), xp.asarray(EMPTY, dtype=values.dtype))
+    taken = xp.where(xp.reshape(hit, (-1, 1)), xp.take(values, flat_winner, axis=0),
+                     xp.asarray(EMPTY, dtype=values.dtype))
     out = xp.permute_dims(xp.reshape(taken, (b, spec.height, spec.width, values.shape[1])), (0, 3, 1, 2))
     return out if batched else out[0]
 

@@ -9,43 +9,45 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import range_image
+from ..geometry import image_of_winners, range_image_winners
+from ..geometry.compiled import bilinear_into, camera_nearest_centre
 from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
 from .cameras import CameraProjection, project_to_cameras
 from .lidar import remove_close
 
-_NONE = np.iinfo(np.uint32).max
 
-
-def bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray, base: np.ndarray | int = 0) -> np.ndarray:
+def bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray, base: np.ndarray | int = 0,
+             rows: np.ndarray | None = None, out: np.ndarray | None = None, scale: float = 1.0) -> np.ndarray:
     """Sample (..., H, W, C) uint8 images at continuous pixel coordinates (pixel centres at +0.5), edges
     clamped. With a stack of images, `base` gives each sample's image as a flat offset (image index * H * W).
-    Returns (N, C) float32 in 0..255.
+    Returns (N, C) float32 in 0..255 times `scale`; with `out` and `rows`, sample i goes to out[rows[i]].
     """
     h, w, channels = image.shape[-3:]
-    x = np.clip(u - 0.5, 0, w - 1)
-    y = np.clip(v - 0.5, 0, h - 1)
-    # The corner to the top left, kept one pixel inside the far edges so that its right and lower
-    # neighbours exist; at the edge the weight goes to 1 instead (the same value as clamping the neighbour).
-    x0, y0 = np.minimum(x.astype(np.int64), max(w - 2, 0)), np.minimum(y.astype(np.int64), max(h - 2, 0))
-    fx = (x - x0).astype(np.float32)[:, None]
-    fy = (y - y0).astype(np.float32)[:, None]
-    top = base + y0 * w + x0
-    dx, dy = int(w > 1), w if h > 1 else 0
-    # NumPy, not torch: this runs in forked worker processes, where torch's thread pool can deadlock.
     flat = np.ascontiguousarray(image).reshape(-1, channels)
-    a, b, c, d = (np.take(flat, top + offset, axis=0).astype(np.float32) for offset in (0, dx, dy, dy + dx))
-    upper = a + (b - a) * fx
-    return upper + (c + (d - c) * fx - upper) * fy
+    n = len(u)
+    base = np.ascontiguousarray(np.broadcast_to(np.asarray(base, dtype=np.int64), (n,)))
+    # The compiled loop trusts its indices: check them here.
+    if n and (base.min() < 0 or base.max() > len(flat) - h * w):
+        raise ValueError(f"bilinear: image offsets must lie in [0, {len(flat) - h * w}], "
+                         f"got {base.min()}..{base.max()}")
+    if (out is None) != (rows is None):
+        raise ValueError("bilinear: give both `rows` and `out`, or neither")
+    if out is None:
+        out, rows = np.empty((n, channels), np.float32), np.arange(n)
+    elif n and (rows.min() < 0 or rows.max() >= len(out) or out.shape[1:] != (channels,) or out.dtype != np.float32):
+        raise ValueError(f"bilinear: rows must index a float32 (M, {channels}) output")
+    bilinear_into(out, np.asarray(rows, np.int64), flat, w, h, np.asarray(u), np.asarray(v), base, np.float32(scale))
+    return out
 
 
 def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
-                      min_depth: float = 1.0, projection: CameraProjection | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      min_depth: float = 1.0, projection: CameraProjection | None = None,
+                      needed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) RGB in 0..1 and (N,) visibility for LiDAR-frame points, from (C, H, W, 3) uint8 images.
 
     `projection` may pass the points' projection into these cameras (at the images' resolution) when the
-    caller has it already.
+    caller has it already. `needed`, an (N,) mask, limits the work to those points (the others get colour
+    0 and visibility False): a range image keeps one point per pixel, and sampling is the costly part.
     """
     n_cams, h, w = images.shape[:3]
     if n_cams > 8:
@@ -53,18 +55,14 @@ def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.nda
     if projection is None:
         projection = project_to_cameras(points, intrinsics, lidar_to_cams, (w, h), min_depth)
     p = projection
-    # The camera nearest the image centre, for every point at once: a minimum per point over a key whose
-    # high bits are the squared distance to the centre (non-negative float32 bits order like the values) and
-    # whose low 3 bits name the camera, so each point has one winner and near-ties go to the lower camera.
-    centre = ((p.u / w - 0.5) ** 2 + (p.v / h - 0.5) ** 2).astype(np.float32)
-    key = (centre.view(np.uint32) & ~np.uint32(7)) | p.camera.astype(np.uint32)
-    key[p.depth <= min_depth] = _NONE  # too near this camera: never its colour
-    best = np.full(len(points), _NONE, dtype=np.uint32)
-    np.minimum.at(best, p.point, key)
-    chosen = np.flatnonzero((key == best[p.point]) & (key != _NONE))
-    visible = best != _NONE
+    # The camera nearest the image centre (near-ties to the lower camera), every point in one pass.
+    needed = np.ones(len(points), bool) if needed is None else np.ascontiguousarray(needed, dtype=bool)
+    pair = camera_nearest_centre(p.camera, p.point, p.u, p.v, p.depth, needed, len(points), w, h,
+                                 np.float32(min_depth))
+    visible = pair >= 0
+    chosen = pair[visible]
     rgb = np.zeros((len(points), 3), np.float32)
-    rgb[p.point[chosen]] = bilinear(images, p.u[chosen], p.v[chosen], p.camera[chosen] * (h * w)) * np.float32(1 / 255)
+    bilinear(images, p.u[chosen], p.v[chosen], p.camera[chosen] * (h * w), rows=p.point[chosen], out=rgb, scale=1 / 255)
     return rgb, visible
 
 
@@ -76,7 +74,11 @@ def rendered_range_image(points: np.ndarray, images: np.ndarray, intrinsics: np.
     Points within 2 m are removed first; a given `projection` must be of the points that remain.
     """
     kept = remove_close(points)
-    rgb, visible = render_appearance(kept, images, intrinsics, lidar_to_cams, projection=projection)
-    features = np.concatenate([rgb, visible[:, None].astype(np.float32)], 1)
+    # The pixel winners first, then colours for those alone (about 2 in 3 points in a nuScenes-sized scan).
     # float32 as LCPR's range projection of float32 scans (and nuScenes' .pcd.bin): the same pixels as it.
-    return range_image(kept[:, :3].astype(np.float32), spec, features=features).astype(np.float32)
+    winner, ranges = range_image_winners(kept[:, :3].astype(np.float32), spec)
+    needed = np.zeros(len(kept), bool)
+    needed[winner[winner >= 0]] = True
+    rgb, visible = render_appearance(kept, images, intrinsics, lidar_to_cams, projection=projection, needed=needed)
+    features = np.concatenate([rgb, visible[:, None].astype(np.float32)], 1)
+    return image_of_winners(winner, ranges, spec, features).astype(np.float32)

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.compiled import project_pairs
+
 
 @dataclass
 class CameraProjection:
@@ -37,20 +39,9 @@ def project_to_cameras(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams
     a millimetre in depth and about 1e-4 pixel at 1600 px.
     """
     width, height = image_size
-    n_cams, n = len(intrinsics), len(points)
-    # K [R | t] of every camera stacked: one (3C, 4) x (4, N) product gives u z, v z and z of all pairs.
-    proj = (intrinsics @ lidar_to_cams[:, :3, :]).reshape(3 * n_cams, 4).astype(np.float32)
-    xyz1 = np.ones((4, n), np.float32)
-    xyz1[:3] = points[:, :3].T
-    image = proj @ xyz1
-    z = image[2::3]  # (C, N)
-    with np.errstate(divide="ignore", invalid="ignore"):  # pairs behind a camera are masked below
-        u, v = image[0::3] / z, image[1::3] / z
-    inside = z > min_depth
-    inside &= u >= 0
-    inside &= u < width
-    inside &= v >= 0
-    inside &= v < height
-    pair = np.flatnonzero(inside)  # ascending: camera by camera, points in order
-    camera, point = np.divmod(pair, n)
-    return CameraProjection(camera, point, u.reshape(-1)[pair], v.reshape(-1)[pair], z.reshape(-1)[pair])
+    # K [R | t] of every camera, composed in float64 and applied in float32 in one compiled pass over the
+    # (camera, point) pairs: no (C, N) temporaries for the ~80% of pairs outside every image.
+    proj = (intrinsics @ lidar_to_cams[:, :3, :]).astype(np.float32)
+    x, y, z = (np.ascontiguousarray(points[:, i], dtype=np.float32) for i in range(3))
+    camera, point, u, v, depth = project_pairs(proj, x, y, z, width, height, np.float32(min_depth))
+    return CameraProjection(camera, point, u, v, depth)

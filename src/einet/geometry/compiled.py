@@ -1,0 +1,213 @@
+"""Compiled loops (numba) behind the NumPy path of the per-frame geometry.
+
+Why: one frame's preprocessing is a few scatters and gathers over ~34k points and ~30k (camera, point)
+pairs. In NumPy every step is a separate pass with its temporaries, and the scatter-min (`np.minimum.at`)
+and the row gathers of (N, C) arrays are slow paths; together they cost twice the issue's 5 ms budget.
+One loop per step does the same arithmetic in float32 (the dtype of a .pcd.bin scan) in one pass.
+
+The torch path (batched, differentiable, on any device) stays in `projection.py`; these kernels compute
+the same values and are checked against it and against hand cases in the tests. Each takes plain arrays
+(the wrappers in `projection.py`, `preprocess/` prepare dtypes and layouts) and is compiled once per
+machine (`cache=True` keeps the machine code in __pycache__).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# error_model="numpy": a division by zero gives inf as in NumPy instead of a check per division, which
+# would also stop LLVM from vectorising the loops.
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit
+def rows_outside_box(points, radius):
+    """The rows of (N, C) points outside the square |x| < radius and |y| < radius, in order; the input
+    itself when every row is outside (the cache path calls this on points it has already filtered)."""
+    n, channels = points.shape
+    keep = np.empty(n, np.bool_)
+    m = 0
+    for i in range(n):
+        keep[i] = not (abs(points[i, 0]) < radius and abs(points[i, 1]) < radius)
+        m += keep[i]
+    if m == n:
+        return points
+    out = np.empty((m, channels), points.dtype)
+    j = 0
+    for i in range(n):
+        if keep[i]:
+            for c in range(channels):
+                out[j, c] = points[i, c]
+            j += 1
+    return out
+
+
+@_jit
+def scatter_nearest(pixel, depth_bits, n_pixels):
+    """Index of the point with the smallest key in each bin, -1 where empty; ties go to the lower index.
+
+    depth_bits: the float32 bit patterns of the non-negative depths, which order like the depths (NaN last).
+    """
+    best = np.zeros(n_pixels, np.uint32)
+    winner = np.full(n_pixels, -1, np.int64)
+    for i in range(pixel.shape[0]):
+        p = pixel[i]
+        if winner[p] < 0 or depth_bits[i] < best[p]:
+            best[p] = depth_bits[i]
+            winner[p] = i
+    return winner
+
+
+@_jit
+def camera_nearest_centre(camera, point, u, v, depth, needed, n_points, width, height, min_depth):
+    """For each of n_points points, the index of its (camera, point) pair whose pixel lies nearest the
+    image centre, -1 where it has none deeper than min_depth or is not `needed`.
+
+    The key of a pair is the float32 bit pattern of its squared distance to the centre in image units
+    (non-negative float32 bits order like the values) with the low 3 bits replaced by the camera index,
+    so each point has one winner and near-ties go to the lower camera (at most 8 cameras).
+    """
+    m = camera.shape[0]
+    centre = np.empty(m, np.float32)
+    w, h, half = np.float32(width), np.float32(height), np.float32(0.5)
+    for j in range(m):
+        du, dv = u[j] / w - half, v[j] / h - half
+        centre[j] = du * du + dv * dv
+    bits = centre.view(np.uint32)
+    none = np.uint32(0xFFFFFFFF)
+    best = np.full(n_points, none, np.uint32)
+    pair = np.full(n_points, -1, np.int64)
+    for j in range(m):
+        i = point[j]
+        if depth[j] > min_depth and needed[i]:
+            key = (bits[j] & np.uint32(0xFFFFFFF8)) | np.uint32(camera[j])
+            if key < best[i]:
+                best[i], pair[i] = key, j
+    return pair
+
+
+@_jit
+def nearest_in_pixels(rows, cols, rng, ok, width, n_pixels):
+    """(B, n_pixels) index of the nearest point with `ok` in each pixel (ties: the lower index), -1 where
+    none; rows, cols, rng, ok (B, N) from `spherical_project`."""
+    n_batch, n = rows.shape
+    winner = np.full((n_batch, n_pixels), -1, np.int64)
+    best = np.empty(n_pixels, rng.dtype)
+    for b in range(n_batch):
+        for i in range(n):
+            if ok[b, i]:
+                p = rows[b, i] * width + cols[b, i]
+                if winner[b, p] < 0 or rng[b, i] < best[p]:
+                    best[p], winner[b, p] = rng[b, i], i
+    return winner
+
+
+@_jit
+def gather_winners(winner, rng, rest, empty):
+    """(B, 1 + C, P): the winner's range and its C values of `rest` (B, N, C) in each of the P pixels of
+    `winner` (B, P), `empty` where the winner is -1."""
+    n_batch, n_pixels = winner.shape
+    n_rest = rest.shape[2]
+    out = np.empty((n_batch, 1 + n_rest, n_pixels), rng.dtype)
+    for b in range(n_batch):
+        for p in range(n_pixels):
+            w = winner[b, p]
+            if w < 0:
+                for c in range(1 + n_rest):
+                    out[b, c, p] = empty
+            else:
+                out[b, 0, p] = rng[b, w]
+                for c in range(n_rest):
+                    out[b, 1 + c, p] = rest[b, w, c]
+    return out
+
+
+@_jit
+def project_pairs(proj, x, y, z, width, height, min_depth):
+    """(camera, point, u, v, depth) of every (camera, point) pair in front of the camera and inside its image.
+
+    proj: (C, 3, 4) float32 K [R | t]; x, y, z: (N,) float32. Pairs come camera by camera, points in order.
+    Per camera, one branch-free (vectorised) pass projects every point, a second keeps the pairs inside.
+    The results are views of (C * N) buffers of which only the kept part is ever written (so never paged in).
+    """
+    n_cams, n = proj.shape[0], x.shape[0]
+    camera = np.empty(n_cams * n, np.int64)
+    point = np.empty(n_cams * n, np.int64)
+    us, vs, zs = np.empty(n_cams * n, np.float32), np.empty(n_cams * n, np.float32), np.empty(n_cams * n, np.float32)
+    u_cam, v_cam, z_cam = np.empty(n, np.float32), np.empty(n, np.float32), np.empty(n, np.float32)
+    inside = np.empty(n, np.bool_)
+    w, h, zero = np.float32(width), np.float32(height), np.float32(0)
+    m = 0
+    for c in range(n_cams):
+        a0, a1, a2, a3 = proj[c, 0, 0], proj[c, 0, 1], proj[c, 0, 2], proj[c, 0, 3]
+        b0, b1, b2, b3 = proj[c, 1, 0], proj[c, 1, 1], proj[c, 1, 2], proj[c, 1, 3]
+        c0, c1, c2, c3 = proj[c, 2, 0], proj[c, 2, 1], proj[c, 2, 2], proj[c, 2, 3]
+        for i in range(n):
+            depth = c0 * x[i] + c1 * y[i] + c2 * z[i] + c3
+            u = (a0 * x[i] + a1 * y[i] + a2 * z[i] + a3) / depth
+            v = (b0 * x[i] + b1 * y[i] + b2 * z[i] + b3) / depth
+            u_cam[i], v_cam[i], z_cam[i] = u, v, depth
+            inside[i] = (depth > min_depth) & (u >= zero) & (u < w) & (v >= zero) & (v < h)
+        for i in range(n):
+            if inside[i]:
+                camera[m], point[m], us[m], vs[m], zs[m] = c, i, u_cam[i], v_cam[i], z_cam[i]
+                m += 1
+    return camera[:m], point[:m], us[:m], vs[:m], zs[:m]
+
+
+@_jit
+def pixel_depth_keys(camera, u, v, depth, height, width, min_depth):
+    """uint64 keys of the pairs deeper than min_depth inside an (H, W) grid: the flat pixel index
+    camera * H * W + row * W + col in the high word, the depth's float32 bit pattern in the low word (which
+    orders like the depth for non-negative values), so that sorting the keys puts each pixel's nearest first."""
+    keys = np.empty(camera.shape[0], np.uint64)
+    bits = depth.view(np.uint32)
+    m = 0
+    for j in range(camera.shape[0]):
+        col, row = np.int64(np.floor(u[j])), np.int64(np.floor(v[j]))
+        if depth[j] > min_depth and col < width and row < height:  # >= 0 already; rounding at the edge
+            pixel = (camera[j] * height + row) * width + col
+            keys[m] = (np.uint64(pixel) << np.uint64(32)) | np.uint64(bits[j])
+            m += 1
+    return keys[:m]
+
+
+@_jit
+def first_of_each_pixel(sorted_keys):
+    """(pixel, float32 depth) of the first key of each pixel in sorted keys of `pixel_depth_keys`."""
+    n = sorted_keys.shape[0]
+    pixels = np.empty(n, np.int64)
+    bits = np.empty(n, np.uint32)
+    m = 0
+    for j in range(n):
+        pixel = np.int64(sorted_keys[j] >> np.uint64(32))
+        if m == 0 or pixels[m - 1] != pixel:
+            pixels[m], bits[m] = pixel, np.uint32(sorted_keys[j] & np.uint64(0xFFFFFFFF))
+            m += 1
+    return pixels[:m].copy(), bits[:m].copy().view(np.float32)
+
+
+@_jit
+def bilinear_into(out, rows, flat, width, height, u, v, base, scale):
+    """out[rows[i]] = scale * the bilinear sample i of uint8 images flattened to (images * H * W, C), at
+    continuous pixel coordinates u, v (pixel centres at +0.5), edges clamped; base[i] is sample i's image
+    offset (image index * H * W). Writing the rows here spares NumPy's slow (N, C) row scatter."""
+    channels = flat.shape[1]
+    dx = 1 if width > 1 else 0
+    dy = width if height > 1 else 0
+    x_last, y_last = max(width - 2, 0), max(height - 2, 0)
+    for i in range(u.shape[0]):
+        x = min(max(u[i] - 0.5, 0.0), width - 1.0)
+        y = min(max(v[i] - 0.5, 0.0), height - 1.0)
+        # The top-left corner stays one pixel inside the far edges so that its neighbours exist; at the edge
+        # the weight goes to 1 instead (the same value as clamping the neighbour).
+        x0, y0 = min(int(x), x_last), min(int(y), y_last)
+        fx, fy = np.float32(x - x0), np.float32(y - y0)
+        top = base[i] + y0 * width + x0
+        row = rows[i]
+        for c in range(channels):
+            a, b = np.float32(flat[top, c]), np.float32(flat[top + dx, c])
+            d0, d1 = np.float32(flat[top + dy, c]), np.float32(flat[top + dy + dx, c])
+            upper = a + (b - a) * fx
+            out[row, c] = (upper + (d0 + (d1 - d0) * fx - upper) * fy) * scale
