@@ -88,22 +88,6 @@ def camera_nearest_centre(camera, point, u, v, depth, needed, n_points, width, h
 
 
 @_jit
-def nearest_in_pixels(rows, cols, rng, ok, width, n_pixels):
-    """(B, n_pixels) index of the nearest point with `ok` in each pixel (ties: the lower index), -1 where
-    none; rows, cols, rng, ok (B, N) from `spherical_project`."""
-    n_batch, n = rows.shape
-    winner = np.full((n_batch, n_pixels), -1, np.int64)
-    best = np.empty(n_pixels, rng.dtype)
-    for b in range(n_batch):
-        for i in range(n):
-            if ok[b, i]:
-                p = rows[b, i] * width + cols[b, i]
-                if winner[b, p] < 0 or rng[b, i] < best[p]:
-                    best[p], winner[b, p] = rng[b, i], i
-    return winner
-
-
-@_jit
 def gather_winners(winner, rng, rest, empty):
     """(B, 1 + C, P): the winner's range and its C values of `rest` (B, N, C) in each of the P pixels of
     `winner` (B, P), `empty` where the winner is -1."""

@@ -17,7 +17,7 @@ import numpy as np
 from array_api_compat import array_namespace, is_torch_array
 from array_api_compat import device as _device
 
-from .compiled import gather_winners, nearest_in_pixels, scatter_nearest
+from .compiled import gather_winners, scatter_nearest
 
 EMPTY = -1.0
 
@@ -140,17 +140,15 @@ def range_image_winners(points, spec: RangeImageSpec, valid=None):
     if valid is not None:
         ok = ok & valid
     hw = spec.height * spec.width
-    if not is_torch_array(points):  # one compiled pass: NumPy's temporaries would cost more than the work
-        winner = nearest_in_pixels(*(np.ascontiguousarray(a) for a in (rows, cols, rng, ok)), spec.width, hw)
-    else:
-        offset = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * hw, (b, 1))
-        pixel = rows * spec.width + cols + offset
-        trash = b * hw  # invalid points land in one extra bin that is dropped
-        pixel = xp.where(ok, pixel, xp.full_like(pixel, trash))
-        winner = nearest_per_pixel(xp.reshape(pixel, (b * n,)), xp.reshape(rng, (b * n,)), trash + 1)[:trash]
-        winner = xp.reshape(winner, (b, hw))
-        first = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * n, (b, 1))
-        winner = xp.where(winner >= 0, winner - first, winner)  # indices within each scan, as from NumPy
+    # One nearest-per-bin scatter for both array types (compiled for NumPy, scatter-min for torch).
+    offset = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * hw, (b, 1))
+    pixel = rows * spec.width + cols + offset
+    trash = b * hw  # invalid points land in one extra bin that is dropped
+    pixel = xp.where(ok, pixel, xp.full_like(pixel, trash))
+    winner = nearest_per_pixel(xp.reshape(pixel, (b * n,)), xp.reshape(rng, (b * n,)), trash + 1)[:trash]
+    winner = xp.reshape(winner, (b, hw))
+    first = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * n, (b, 1))
+    winner = xp.where(winner >= 0, winner - first, winner)  # indices within each scan
     return (winner, rng) if batched else (winner[0], rng[0])
 
 
