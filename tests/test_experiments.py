@@ -56,9 +56,21 @@ def test_every_table_is_written(tiny_world, tmp_path, monkeypatch):
     meta_path.write_text(json.dumps({**meta, "split_sha256": "0" * 64}))
     run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
     assert run.stat().st_mtime_ns != stamp and json.loads(meta_path.read_text())["split_sha256"] == current
+    # A run made before a training setting existed counts it at its default, and is reused as it is.
+    meta = json.loads(meta_path.read_text())
+    meta["train"] = {k: v for k, v in meta["train"].items() if not k.startswith(("negatives", "mine_"))}
+    meta_path.write_text(json.dumps(meta))
+    stamp = run.stat().st_mtime_ns
+    run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
+    assert run.stat().st_mtime_ns == stamp
     # Changed settings for an existing run are refused instead of silently mixing them.
     with pytest.raises(EINetError, match="trained with other settings"):
         run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), lr=1e-3), progress=False)
+    with pytest.raises(EINetError, match="trained with other settings"):
+        run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), negatives="mined"),
+                        progress=False)
+    with pytest.raises(EINetError, match=r"unknown budget key\(s\) \['epoch'\]"):
+        ExperimentConfig(budgets={"ot": {"epoch": 2}})
 
 
 @pytest.mark.slow

@@ -21,6 +21,9 @@ def register(sub) -> None:
     p.add_argument("--steps-per-epoch", type=int, default=0, help="fixed steps per epoch (default: every tuple)")
     p.add_argument("--lr", type=float, default=1e-5)
     p.add_argument("--lr-step", type=int, default=5)
+    p.add_argument("--negatives", choices=("fixed", "mined"), default="fixed",
+                   help="training negatives: the split's pre-sampled ones (the paper) or mined per step "
+                   "(einet train --help)")
     p.add_argument("--validate", action="store_true", help="validation AR@N after every epoch")
     p.add_argument("--train-location", default="boston-seaport")
     p.add_argument("--workers", type=int, default=2, help="preprocessing processes")
@@ -35,7 +38,7 @@ def run(args) -> int:
     cfg = ExperimentConfig(preset=args.preset, protocol=args.protocol, tables=tuple(args.tables.split(",")),
                            epochs=args.epochs, steps_per_epoch=args.steps_per_epoch, lr=args.lr,
                            lr_step=args.lr_step, validate=args.validate, train_location=args.train_location,
-                           workers=args.workers, seed=args.seed)
+                           workers=args.workers, seed=args.seed, negatives=args.negatives)
     result = run_experiments(args.dataroot, args.version, args.out, cfg, progress=not args.quiet)
     print(result["markdown"])
     print(f"written {result['root']}/report.md")

@@ -32,6 +32,14 @@ def register(sub) -> None:
                    "(default: all)")
     p.add_argument("--device", default="auto", help="auto (the GPU when there is one), cpu, cuda")
     p.add_argument("--no-amp", action="store_true", help="no bfloat16 autocast on GPUs")
+    p.add_argument("--negatives", choices=("fixed", "mined"), default="fixed",
+                   help="fixed: the split's pre-sampled negatives (the paper's protocol); mined: each step's "
+                   "negatives drawn among the database frames beyond the negative distance that the current "
+                   "model finds nearest, as LCPR's training does (supervised splits)")
+    p.add_argument("--mine-candidates", type=int, default=100,
+                   help="mined: random far database frames ranked per step (default 100)")
+    p.add_argument("--mine-hardest", type=int, default=16,
+                   help="mined: the negatives are drawn among this many nearest candidates (default 16)")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
@@ -44,7 +52,8 @@ def run(args) -> int:
     cfg = TrainConfig(model=args.model, preset=args.preset, epochs=args.epochs, lr=args.lr, lr_step=args.lr_step,
                       lr_gamma=args.lr_gamma, seed=args.seed, steps_per_epoch=args.steps_per_epoch,
                       validate=not args.no_validate, device=args.device, amp=not args.no_amp,
-                      locations=tuple(x for x in args.locations.split(",") if x))
+                      locations=tuple(x for x in args.locations.split(",") if x), negatives=args.negatives,
+                      mine_candidates=args.mine_candidates, mine_hardest=args.mine_hardest)
     result = train(args.dataroot, args.version, args.split, args.cache, args.out, cfg, resume=args.resume,
                    progress=not args.quiet)
     print(json.dumps(result["epochs"][-1] if result["epochs"] else {}))

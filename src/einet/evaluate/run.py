@@ -22,7 +22,7 @@ from ..models import create_model
 from ..nuscenes import NuScenesReader, read_image
 from ..report.figures import pyplot, save_figure
 from ..train.checkpoint import latest_epoch, load_checkpoint
-from ..train.loop import describe
+from ..train.descriptors import describe
 
 
 def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out: str | Path,

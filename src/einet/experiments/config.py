@@ -31,7 +31,8 @@ class ExperimentConfig:
     lr: float = 1e-5
     lr_step: int = 5
     lr_gamma: float = 0.5
-    budgets: dict = field(default_factory=dict)  # model -> {"epochs": .., "steps_per_epoch": .., "lr": ..}
+    negatives: str = "fixed"  # or "mined" (einet train --negatives)
+    budgets: dict = field(default_factory=dict)  # model -> {"epochs", "steps_per_epoch", "lr", "negatives"}
     curve_max_n: int = 25
     validate: bool = False
     seed: int = 0
@@ -44,9 +45,14 @@ class ExperimentConfig:
         unknown = sorted({m for m in self.budgets} - {*self.table1, *self.fig3, *self.table2, *self.table3})
         if unknown:
             raise EINetError(f"experiments: budgets for model(s) {unknown} that no table trains")
+        keys = sorted({k for b in self.budgets.values() for k in b} - {"epochs", "steps_per_epoch", "lr", "negatives"})
+        if keys:
+            raise EINetError(f"experiments: unknown budget key(s) {keys}; known: epochs, steps_per_epoch, lr, "
+                             "negatives")
 
     def budget(self, model: str) -> dict:
-        base = {"epochs": self.epochs, "steps_per_epoch": self.steps_per_epoch, "lr": self.lr}
+        base = {"epochs": self.epochs, "steps_per_epoch": self.steps_per_epoch, "lr": self.lr,
+                "negatives": self.negatives}
         return {**base, **self.budgets.get(model, {})}
 
     def to_dict(self) -> dict:

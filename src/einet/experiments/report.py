@@ -30,7 +30,7 @@ NS = (1, 5, 10, 20)
 
 def _setting(cfg: ExperimentConfig, scheme: str) -> str:
     budget = (f"{cfg.epochs} epochs" + (f" x {cfg.steps_per_epoch} steps" if cfg.steps_per_epoch else "")
-              + f", lr {cfg.lr:g}")
+              + f", lr {cfg.lr:g}" + (f", {cfg.negatives} negatives" if cfg.negatives != "fixed" else ""))
     extra = "; per-model budgets " + ", ".join(f"{m}: {b}" for m, b in cfg.budgets.items()) if cfg.budgets else ""
     return (f"NUSC-PR {scheme}, {cfg.protocol} protocol, trained on {cfg.train_location}; preset {cfg.preset}; "
             f"{budget}{extra}; seed {cfg.seed}")

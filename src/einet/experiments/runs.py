@@ -31,7 +31,7 @@ def train_config(cfg: ExperimentConfig, model: str) -> TrainConfig:
     b = cfg.budget(model)
     return TrainConfig(model=model, preset=cfg.preset, epochs=b["epochs"], lr=b["lr"], lr_step=cfg.lr_step,
                        lr_gamma=cfg.lr_gamma, seed=cfg.seed, steps_per_epoch=b["steps_per_epoch"],
-                       validate=cfg.validate, locations=(cfg.train_location,))
+                       validate=cfg.validate, locations=(cfg.train_location,), negatives=b["negatives"])
 
 
 def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, split: Path,
@@ -46,8 +46,10 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
         shutil.rmtree(run)
         last = None
     if last is not None:
-        stored = msgspec.json.decode((run / "run.json").read_bytes())["train"]
         wanted = msgspec.json.decode(msgspec.json.encode(tc.to_dict()))
+        # Settings added since the run was made count as their defaults, which is how it was trained.
+        defaults = msgspec.json.decode(msgspec.json.encode(TrainConfig().to_dict()))
+        stored = {**defaults, **msgspec.json.decode((run / "run.json").read_bytes())["train"]}
         if {k: v for k, v in stored.items() if k != "epochs"} != {k: v for k, v in wanted.items() if k != "epochs"}:
             raise EINetError(f"{run} was trained with other settings ({stored}); delete it or use another --out")
         if last >= tc.epochs:

@@ -4,7 +4,8 @@ One step is one tuple (query + positives + negatives: the paper's batch of 7); e
 loss (`PlaceModel.training_loss`). Randomness comes from generators seeded by (seed, epoch, step), so
 `--resume` continues exactly. Each epoch writes a checkpoint, appends to RUN/log.csv and TensorBoard events
 (RUN/tensorboard) and, with validation, reports AR@N on the split's validation queries. Under torchrun
-the tuples are shared out over the processes (`distributed.py`).
+the tuples are shared out over the processes (`distributed.py`). With `negatives="mined"` each step's
+negatives are mined from the database instead of read from the split (`mining.py`).
 """
 
 from __future__ import annotations
@@ -29,21 +30,9 @@ from ..models.base import PlaceModel
 from ..nuscenes import NuScenesReader
 from .checkpoint import latest_epoch, load_checkpoint, save_checkpoint
 from .config import TrainConfig
+from .descriptors import describe
 from .distributed import Distributed, to_device
-
-
-def describe(model, loader: FrameLoader, tokens: list[str], batch_size: int = 8) -> np.ndarray:
-    """(len(tokens), D) float32 descriptors, in eval mode, on the model's device."""
-    device = next(iter(model.parameters()), torch.zeros(0)).device
-    was_training = model.training
-    model.eval()
-    out = []
-    with torch.no_grad():
-        for i in range(0, len(tokens), batch_size):
-            batch = to_device(loader.batch_for(model, tokens[i:i + batch_size]), device)
-            out.append(model(batch)["descriptor"].float().cpu().numpy())
-    model.train(was_training)
-    return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
+from .mining import NegativeMiner
 
 
 def validate(model, loader: FrameLoader, split: Path, locations=()) -> dict:
@@ -132,6 +121,10 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
               if len(t) == 1 + positives + negatives]
     if not tuples:
         raise EINetError(f"{split}: no complete training tuples (1 + {positives} + {negatives} frames)")
+    miner = None
+    if cfg.negatives == "mined":
+        miner = NegativeMiner(split, cfg.locations or split_cfg["locations"], negatives, cfg.mine_candidates,
+                              cfg.mine_hardest)
     model.to(dist.device)  # before the optimiser, so resumed optimiser state lands on the same device
     optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step, gamma=cfg.lr_gamma)
@@ -164,13 +157,19 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     history = []
     for epoch in range(start + 1, cfg.epochs + 1):
         order = np.random.default_rng([cfg.seed, epoch]).permutation(len(tuples))
+        if miner is not None:
+            miner.refresh(model, loader)
         total, t0 = 0.0, time.perf_counter()
         # This process's share of the epoch's steps; the remainder is dropped so every rank takes as many
         # steps as the others (DDP waits for all of them at each step).
         mine = range(dist.rank, steps - steps % dist.world, dist.world)
         bar = tqdm(mine, desc=f"{cfg.model} epoch {epoch}/{cfg.epochs}", disable=not (progress and dist.main))
         for done, step in enumerate(bar, 1):
-            batch = to_device(loader.batch_for(model, tuples[order[step % len(order)]]), dist.device)
+            tokens = tuples[order[step % len(order)]]
+            if miner is not None:
+                mined = miner.mine(model, loader, tokens[0], np.random.default_rng([cfg.seed, epoch, step]))
+                tokens = tokens[:1 + positives] + mined
+            batch = to_device(loader.batch_for(model, tokens), dist.device)
             generator = torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch * 10_007 + step)
             autocast = torch.autocast("cuda", dtype=torch.bfloat16) if amp else contextlib.nullcontext()
             with autocast:
