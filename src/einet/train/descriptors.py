@@ -4,19 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from ..data import FrameLoader
 from .distributed import to_device
 
 
-def describe(model, loader: FrameLoader, tokens: list[str], batch_size: int = 8) -> np.ndarray:
-    """(len(tokens), D) float32 descriptors, in eval mode, on the model's device."""
+def describe(model, loader: FrameLoader, tokens: list[str], batch_size: int = 8, progress: str | None = None
+             ) -> np.ndarray:
+    """(len(tokens), D) float32 descriptors, in eval mode, on the model's device; `progress` names a bar."""
     device = next(iter(model.parameters()), torch.zeros(0)).device
     was_training = model.training
     model.eval()
     out = []
     with torch.no_grad():
-        for i in range(0, len(tokens), batch_size):
+        for i in tqdm(range(0, len(tokens), batch_size), desc=progress, disable=progress is None, leave=False):
             batch = to_device(loader.batch_for(model, tokens[i:i + batch_size]), device)
             out.append(model(batch)["descriptor"].float().cpu().numpy())
     model.train(was_training)

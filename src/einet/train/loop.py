@@ -158,12 +158,12 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     for epoch in range(start + 1, cfg.epochs + 1):
         order = np.random.default_rng([cfg.seed, epoch]).permutation(len(tuples))
         if miner is not None:
-            miner.refresh(model, loader)
+            miner.refresh(model, loader, progress=progress and dist.main)
         total, t0 = 0.0, time.perf_counter()
         # This process's share of the epoch's steps; the remainder is dropped so every rank takes as many
         # steps as the others (DDP waits for all of them at each step).
-        mine = range(dist.rank, steps - steps % dist.world, dist.world)
-        bar = tqdm(mine, desc=f"{cfg.model} epoch {epoch}/{cfg.epochs}", disable=not (progress and dist.main))
+        my_steps = range(dist.rank, steps - steps % dist.world, dist.world)
+        bar = tqdm(my_steps, desc=f"{cfg.model} epoch {epoch}/{cfg.epochs}", disable=not (progress and dist.main))
         for done, step in enumerate(bar, 1):
             tokens = tuples[order[step % len(order)]]
             if miner is not None:
@@ -183,7 +183,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
                 for key, value in losses.items():
                     writer.add_scalar(f"train/{key}", value.item(), (epoch - 1) * steps + step)
         scheduler.step()
-        row = {"epoch": epoch, "loss": total / max(1, len(mine)), "lr": optimizer.param_groups[0]["lr"],
+        row = {"epoch": epoch, "loss": total / max(1, len(my_steps)), "lr": optimizer.param_groups[0]["lr"],
                "seconds": round(time.perf_counter() - t0, 2)}
         if dist.main:
             if cfg.validate:

@@ -46,9 +46,10 @@ class NegativeMiner:
             self.database[loc] = (db.tokens, db.positions[:, :2])
             self.query_at.update({t: (loc, xy) for t, xy in zip(train.tokens, train.positions[:, :2])})
 
-    def refresh(self, model, loader: FrameLoader) -> None:
+    def refresh(self, model, loader: FrameLoader, progress: bool = False) -> None:
         """Describe every database frame with the current weights (once per epoch)."""
-        self.cache = {loc: describe(model, loader, tokens) for loc, (tokens, _) in self.database.items()}
+        self.cache = {loc: describe(model, loader, tokens, progress=f"mining cache {loc}" if progress else None)
+                      for loc, (tokens, _) in self.database.items()}
 
     def mine(self, model, loader: FrameLoader, query: str, rng: np.random.Generator) -> list[str]:
         """Tokens of `negatives` database frames beyond the negative distance, hard for the current model."""
