@@ -11,13 +11,14 @@ the split's negative distance that the model still confuses with the query:
   are ranked by their distance to it in that cache, and the negatives are drawn at random among the
   `hardest` nearest.
 
-Measured on the small world (OT, tiny preset, lr 1e-4): ranking with the epoch-start descriptor of the
-query, or always taking the very hardest frames, drove the descriptors towards collapse (the triplet loss
-stuck at 4 x margin); the current query against the cached database, drawing 4 among the 16 hardest of
-100, did not. Unlike LCPR's code there is no cache of past negatives and a tuple is never skipped, so
-every step keeps the fixed batch of 1 + positives + negatives. Positives stay the split's.
-The draws come from a generator seeded by (seed, epoch, step), and the cache from the weights at the
-start of the epoch, so `--resume` continues exactly.
+Measured on the small world (OT, tiny preset, lr 1e-4, 6 epochs): ranking with the epoch-start descriptor
+of the query drove the descriptors towards collapse (the triplet loss stuck at 4 x margin, 24-25 AR@1),
+whether the 4 hardest were taken or drawn among more; with the current query it did not, taking the 4
+hardest of 100 (38.3 AR@1) or drawing 4 among the 16 hardest (38.8, with a lower loss). Drawing also
+varies a query's negatives from epoch to epoch. Unlike LCPR's code there is no cache of past negatives
+and a tuple is never skipped, so every step keeps the fixed batch of 1 + positives + negatives. Positives
+stay the split's. The draws come from a generator seeded by (seed, epoch, step), and the cache from the
+weights at the start of the epoch, so `--resume` continues exactly.
 """
 
 from __future__ import annotations
