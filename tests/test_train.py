@@ -98,6 +98,12 @@ def test_evaluate_a_run_end_to_end(inputs, tmp_path, capsys):
                  "--out", str(tmp_path / "again.json")]) == 0
     again = json.loads((tmp_path / "again.json").read_text())["locations"]["boston-seaport"]
     assert np.allclose([again["recall_at"][n] for n in ("1", "5", "10", "20")], ar)
+    # --out keeps another evaluation (here of the same epoch) beside the default folder.
+    assert main(["evaluate", "--dataroot", str(world), "--run", str(tmp_path / "run"), "--split", str(strict),
+                 "--epoch", "1", "--out", str(tmp_path / "epoch1")]) == 0
+    assert f"written {tmp_path / 'epoch1'}/" in capsys.readouterr().out
+    other = json.loads((tmp_path / "epoch1" / "results.json").read_text())["locations"]["boston-seaport"]
+    assert other["recall_at"] == r["recall_at"] and (out / "results.json").is_file()
 
 
 def test_split_and_cache_of_other_data_are_refused(inputs, micro_world, tmp_path):

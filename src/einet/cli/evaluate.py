@@ -9,12 +9,14 @@ def register(sub) -> None:
     p = sub.add_parser("evaluate", help="evaluate a training run's checkpoint on a NUSC-PR split",
                        description="Compute descriptors of the database and the queries with a run's checkpoint "
                                    "(the latest by default) and write AR@N, F1max, the descriptors and a figure "
-                                   "of retrievals to RUN/eval-<set>/.")
+                                   "of retrievals to RUN/eval-<set>/ (or --out).")
     add_dataroot_args(p)
     p.add_argument("--run", required=True, help="run folder written by einet train")
     p.add_argument("--split", required=True)
     p.add_argument("--set", default="test", choices=["test", "val"], dest="query_set")
     p.add_argument("--epoch", type=int, default=None, help="checkpoint epoch (default: the latest)")
+    p.add_argument("--out", default=None, help="output folder (default RUN/eval-<set>; give one per epoch to "
+                   "keep the scores of several)")
     p.set_defaults(func=run)
 
 
@@ -22,7 +24,8 @@ def run(args) -> int:
     from ..benchmark.evaluate import markdown_table
     from ..evaluate.run import evaluate_run
 
-    result = evaluate_run(args.run, args.split, args.dataroot, args.version, args.query_set, args.epoch)
+    out = args.out or f"{args.run}/eval-{args.query_set}"
+    result = evaluate_run(args.run, args.split, args.dataroot, args.version, args.query_set, args.epoch, out=out)
     print(markdown_table(result))
-    print(f"\nwritten {args.run}/eval-{args.query_set}/")
+    print(f"\nwritten {out}/")
     return 0
