@@ -93,7 +93,8 @@ def _nearest_by_bits(pixel: torch.Tensor, rng: torch.Tensor, drop: torch.Tensor,
 
 
 def _bits_to_image(best: torch.Tensor) -> torch.Tensor:
-    return best.view(torch.float32).masked_fill(best == _NONE, -1.0)
+    """The ranges in `best`'s own memory (no fresh 1.5 MB image whose pages the kernel must fault in)."""
+    return best.view(torch.float32).masked_fill_(best == _NONE, -1.0)
 
 
 def _project(depth: torch.Tensor, rays: torch.Tensor, t: torch.Tensor, spec: RangeImageSpec
