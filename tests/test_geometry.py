@@ -103,6 +103,7 @@ def test_range_image_torch_matches_numpy_and_has_gradients():
     pts[:, 2000:2100] = pts[:, 1900:2000]  # exact ties: the lower index wins, on both paths
     feats = rng.uniform(0, 1, size=(2, 3000, 2))
     ref = range_image(pts, spec, features=feats)  # NumPy: the compiled loops
+    np.testing.assert_array_equal(ref[1], range_image(pts[1], spec, features=feats[1]))  # the batch's 2nd scan
     t = torch.tensor(pts, requires_grad=True)
     out = range_image(t, spec, features=torch.tensor(feats))
     np.testing.assert_allclose(out.detach().numpy(), ref, atol=1e-9)

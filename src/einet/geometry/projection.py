@@ -147,8 +147,9 @@ def range_image_winners(points, spec: RangeImageSpec, valid=None):
     pixel = xp.where(ok, pixel, xp.full_like(pixel, trash))
     winner = nearest_per_pixel(xp.reshape(pixel, (b * n,)), xp.reshape(rng, (b * n,)), trash + 1)[:trash]
     winner = xp.reshape(winner, (b, hw))
-    first = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * n, (b, 1))
-    winner = xp.where(winner >= 0, winner - first, winner)  # indices within each scan
+    if b > 1:  # indices within each scan (the first scan's already are: a single scan skips three passes)
+        first = xp.reshape(xp.arange(b, dtype=xp.int64, device=_device(points)) * n, (b, 1))
+        winner = xp.where(winner >= 0, winner - first, winner)
     return (winner, rng) if batched else (winner[0], rng[0])
 
 

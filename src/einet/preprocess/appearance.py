@@ -81,4 +81,4 @@ def rendered_range_image(points: np.ndarray, images: np.ndarray, intrinsics: np.
     needed[winner[winner >= 0]] = True
     rgb, visible = render_appearance(kept, images, intrinsics, lidar_to_cams, projection=projection, needed=needed)
     features = np.concatenate([rgb, visible[:, None].astype(np.float32)], 1)
-    return image_of_winners(winner, ranges, spec, features).astype(np.float32)
+    return image_of_winners(winner, ranges, spec, features).astype(np.float32, copy=False)
