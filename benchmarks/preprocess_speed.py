@@ -4,6 +4,9 @@
    excluded): LiDAR range image + appearance rendering + sparse depth targets at 352 x 640. Reference: the
    straightforward way (LCPR's float32 sort-and-assign range image, a devkit-style projection per camera, nearest
    pixel colours, dense depth maps filled by sorted assignment). Target (issue 5): <= 5 ms here.
+   Timed twice: in alternation with the reference, and each call right after decoding the frame's six JPEGs
+   with the reader's `read_image`, as `einet preprocess` runs it (the decoding, not timed, leaves the
+   images and the geometry's own data out of the caches; the figure a user's preprocessing sees).
 2. Pseudo depth -> 352 x 1056 range image from 6 x 352 x 640 depth maps, torch on the CPU. Reference: the
    same in NumPy with sort-and-assign. Target: <= 15 ms on the CPU (the paper: 114.7 ms); <= 1 ms on a GPU.
 3. `einet preprocess` end to end (JPEG decoding included) on the `tiny` world, one worker. Target:
@@ -28,18 +31,25 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, save  # noqa: E402
 
 
-def timed_pair(ours, reference, repeat: int) -> tuple[float, float, object, object]:
+def timed_pair(ours, reference, repeat: int, setup=None) -> tuple[float, float, object, object]:
     """Median seconds of `ours` and `reference`, run in alternation: this machine's speed drifts by tens of
-    per cent within seconds, and alternating keeps the ratio fair."""
-    out, ref = ours(), reference()  # warm-up
+    per cent within seconds, and alternating keeps the ratio fair. With `setup`, each call gets a fresh
+    `setup()` (not timed) as its argument."""
+    prepare = setup or (lambda: None)
+
+    def call(fn):
+        arg = prepare()
+        t = time.perf_counter()
+        result = fn(arg) if setup else fn()
+        return result, time.perf_counter() - t
+
+    call(ours), call(reference)  # warm-up
     t_ours, t_ref = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
-        out = ours()
-        t_ours.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        ref = reference()
-        t_ref.append(time.perf_counter() - t)
+        out, dt = call(ours)
+        t_ours.append(dt)
+        ref, dt = call(reference)
+        t_ref.append(dt)
     return float(np.median(t_ours)), float(np.median(t_ref)), out, ref
 
 
@@ -58,6 +68,19 @@ def nuscenes_sized_frame(rng):
     cams = [compose(invert_transform(rig.camera_to_ego(c)), lidar_to_ego) for c in CAMERAS]
     images = rng.integers(0, 255, (6, 900, 1600, 3), dtype=np.uint8)
     return points, images, np.stack([rig.camera_intrinsics(c) for c in CAMERAS]), np.stack(cams)
+
+
+def photo_like_jpegs(rng, folder: Path, count: int = 6, size: tuple[int, int] = (1600, 900)) -> list[Path]:
+    """JPEGs of smooth colour fields (coarse noise upsampled), which compress and decode like photographs;
+    the uniform noise of `nuscenes_sized_frame` would make files several times larger than nuScenes'."""
+    from PIL import Image
+
+    paths = []
+    for i in range(count):
+        coarse = Image.fromarray(rng.integers(0, 255, (size[1] // 10, size[0] // 10, 3), dtype=np.uint8))
+        paths.append(folder / f"cam{i}.jpg")
+        coarse.resize(size, Image.BILINEAR).save(paths[-1], quality=90)
+    return paths
 
 
 def ours_geometry(points, images, k, lidar_to_cams):
@@ -146,6 +169,19 @@ def main(argv=None) -> dict:
                                                                 lambda: reference_geometry(*frame), repeat=15)
     same_range = bool(np.allclose(rendered[0], ref_image, atol=1e-6))
 
+    from einet.nuscenes.sensors import read_image
+
+    points, _, k, lidar_to_cams = frame
+    with tempfile.TemporaryDirectory() as tmp:
+        jpegs = photo_like_jpegs(rng, Path(tmp))
+
+        def decoded():  # as `frame_record` reads a frame's images
+            return np.stack([read_image(path) for path in jpegs])
+
+        t_decoded, t_decoded_ref, _, _ = timed_pair(lambda images: ours_geometry(points, images, k, lidar_to_cams),
+                                                    lambda images: reference_geometry(points, images, k, lidar_to_cams),
+                                                    repeat=15, setup=decoded)
+
     from einet.preprocess import pseudo_depth_range_image
 
     inputs = pseudo_inputs(args.device)
@@ -173,12 +209,16 @@ def main(argv=None) -> dict:
     fps = result["processed"] / result["seconds"]
     rows = [["frame geometry (34k points, 6 x 1600x900)", f"{1000 * t_ours:.1f}", f"{1000 * t_ref:.1f}",
              f"{t_ref / t_ours:.1f}x", f"range image identical: {same_range}"],
+            ["the same, each right after decoding its 6 JPEGs", f"{1000 * t_decoded:.1f}",
+             f"{1000 * t_decoded_ref:.1f}", f"{t_decoded_ref / t_decoded:.1f}x", "as in einet preprocess"],
             [f"pseudo depth -> range, 6 x 352 x 640, {args.device}", f"{1000 * t_pseudo:.1f}",
              f"{1000 * t_pseudo_ref:.1f}", f"{t_pseudo_ref / t_pseudo:.1f}x", f"pixels agreeing: {100 * agree:.2f} %"],
             ["einet preprocess, tiny world, 1 worker", f"{1000 / fps:.1f}", "", "", f"{fps:.1f} frames/s"]]
     print_table(f"Preprocessing (ms per frame; torch threads {args.threads})",
                 ["step", "ours ms", "reference ms", "speed-up", "check"], rows)
     payload = {"geometry_ms": 1000 * t_ours, "geometry_reference_ms": 1000 * t_ref, "range_identical": same_range,
+               "geometry_after_decoding_ms": 1000 * t_decoded,
+               "geometry_after_decoding_reference_ms": 1000 * t_decoded_ref,
                "pseudo_ms": 1000 * t_pseudo, "pseudo_reference_ms": 1000 * t_pseudo_ref, "pseudo_agree": agree,
                "device": args.device, "threads": args.threads, "preprocess_frames_per_s": fps}
     path = save("preprocess_speed", payload)
