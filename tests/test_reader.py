@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from einet.errors import DatasetError, SensorFileError
 from einet.nuscenes import CAMERAS, NuScenesReader, read_image, read_lidar
@@ -125,6 +126,10 @@ def test_image_reader_names_missing_and_corrupt_files(tmp_path, micro_world):
     path = reader.path(reader.frames()[0].cameras[0])
     img = read_image(path)
     assert img.shape == (36, 64, 3) and img.dtype == np.uint8
+    assert np.array_equal(img, np.asarray(Image.open(path).convert("RGB")))
+    grey = tmp_path / "grey.png"  # any mode comes out as RGB
+    Image.fromarray(img[..., 1]).save(grey)
+    assert np.array_equal(read_image(grey), np.repeat(img[..., 1:2], 3, axis=2))
     with pytest.raises(SensorFileError, match="nope.jpg.*not found"):
         read_image(tmp_path / "nope.jpg")
     corrupt = tmp_path / "corrupt.jpg"

@@ -35,7 +35,8 @@ def read_image(path: str | Path) -> np.ndarray:
     path = Path(path)
     try:
         with Image.open(path) as img:
-            return np.asarray(img.convert("RGB"))
+            # convert() copies even an RGB image: skipping it saves ~1 ms per 1600 x 900 image
+            return np.asarray(img if img.mode == "RGB" else img.convert("RGB"))
     except FileNotFoundError:
         raise SensorFileError(f"{path}: camera image not found") from None
     except (UnidentifiedImageError, OSError, SyntaxError) as err:
