@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch import nn
+from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, save  # noqa: E402
@@ -81,7 +82,7 @@ def train_and_score(variant: str, data: torch.Tensor, index: dict, tuples: list,
     optimiser = torch.optim.Adam(model.parameters(), lr=1e-4)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
-    for _ in range(epochs):
+    for _ in tqdm(range(epochs), desc=variant, unit="epoch"):
         for k in rng.permutation(len(tuples)):
             batch = data[[index[t] for t in tuples[k]]]
             query, pos, neg = split_tuples(model(parked_cars(batch, rng) if augment else batch), 2, 4)

@@ -136,6 +136,10 @@ def test_image_reader_names_missing_and_corrupt_files(tmp_path, micro_world):
     corrupt.write_bytes(path.read_bytes()[:40])
     with pytest.raises(SensorFileError, match="corrupt.jpg.*cannot decode"):
         read_image(corrupt)
+    half = tmp_path / "half.jpg"  # the header reads, the data ends early: the error comes when decoding
+    half.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+    with pytest.raises(SensorFileError, match="half.jpg.*cannot decode"):
+        read_image(half)
     garbage = tmp_path / "garbage.jpg"
     garbage.write_bytes(b"not an image at all")
     with pytest.raises(SensorFileError, match="garbage.jpg"):
