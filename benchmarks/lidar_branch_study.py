@@ -29,6 +29,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, save  # noqa: E402
 from world_difficulty import descriptors  # noqa: E402
 
+from einet.models.layers.netvlad import NetVLADLoupe  # noqa: E402
+from einet.models.layers.overlap import OverlapModule, pool_columns  # noqa: E402
+
 DEMO = Path("data/demo")
 VARIANTS = {  # channels of the rendered range image, d_model, column pooling, augmentation
     "range": ([0], 64, 4, False),
@@ -43,16 +46,11 @@ class LidarBranch(nn.Module):
 
     def __init__(self, channels: list[int], d_model: int, pool: int):
         super().__init__()
-        from einet.models.layers.netvlad import NetVLADLoupe
-        from einet.models.layers.overlap import OverlapModule
-
         self.channels, self.pool = channels, pool
         self.encoder = OverlapModule(32, len(channels), d_model, 2, 2 * d_model)
         self.head = NetVLADLoupe(d_model, 8, 64, gating=True)
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
-        from einet.models.layers.overlap import pool_columns
-
         tokens = self.encoder(pool_columns(images[:, self.channels], self.pool))
         return nn.functional.normalize(self.head(nn.functional.normalize(tokens, dim=-1)), dim=-1)
 

@@ -22,9 +22,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..benchmark.evaluate import markdown_table
-    from ..evaluate.run import evaluate_run
+    from ..evaluate.run import default_eval_dir, evaluate_run
 
-    out = args.out or f"{args.run}/eval-{args.query_set}"
+    out = args.out or default_eval_dir(args.run, args.query_set)
     result = evaluate_run(args.run, args.split, args.dataroot, args.version, args.query_set, args.epoch, out=out)
     print(markdown_table(result))
     print(f"\nwritten {out}/")

@@ -48,6 +48,11 @@ def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out
     return result
 
 
+def default_eval_dir(run: str | Path, query_set: str) -> Path:
+    """Where `evaluate_run` writes without an explicit `out`: RUN/eval-<set>."""
+    return Path(run) / f"eval-{query_set}"
+
+
 def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, version: str, query_set: str = "test",
                  epoch: int | None = None, out: str | Path | None = None, ns=DEFAULT_NS,
                  figure: bool = True, locations=None) -> dict:
@@ -65,7 +70,7 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
     reader = NuScenesReader(dataroot, version)
     check_same_data(reader, split, meta["cache"])
     return evaluate_model(model, meta["model"], FrameLoader(reader, meta["cache"]), split,
-                          out or run / f"eval-{query_set}", query_set, ns, figure,
+                          out or default_eval_dir(run, query_set), query_set, ns, figure,
                           info={"run": str(run), "epoch": epoch, "preset": meta["preset"]}, locations=locations)
 
 

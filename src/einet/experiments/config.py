@@ -45,15 +45,17 @@ class ExperimentConfig:
         unknown = sorted({m for m in self.budgets} - {*self.table1, *self.fig3, *self.table2, *self.table3})
         if unknown:
             raise EINetError(f"experiments: budgets for model(s) {unknown} that no table trains")
-        keys = sorted({k for b in self.budgets.values() for k in b} - {"epochs", "steps_per_epoch", "lr", "negatives"})
+        known = self._base_budget()
+        keys = sorted({k for b in self.budgets.values() for k in b} - set(known))
         if keys:
-            raise EINetError(f"experiments: unknown budget key(s) {keys}; known: epochs, steps_per_epoch, lr, "
-                             "negatives")
+            raise EINetError(f"experiments: unknown budget key(s) {keys}; known: {', '.join(known)}")
+
+    def _base_budget(self) -> dict:
+        return {"epochs": self.epochs, "steps_per_epoch": self.steps_per_epoch, "lr": self.lr,
+                "negatives": self.negatives}
 
     def budget(self, model: str) -> dict:
-        base = {"epochs": self.epochs, "steps_per_epoch": self.steps_per_epoch, "lr": self.lr,
-                "negatives": self.negatives}
-        return {**base, **self.budgets.get(model, {})}
+        return {**self._base_budget(), **self.budgets.get(model, {})}
 
     def to_dict(self) -> dict:
         return asdict(self)
