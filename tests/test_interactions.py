@@ -39,6 +39,22 @@ def test_sparse_depth_by_hand():
     assert (depth > 0).sum() == 2
 
 
+def test_depth_keys_sort_as_numpy_sorts_them():
+    """The linear-time sort of (pixel, depth) keys gives np.sort's order, with rows of a few keys, a crowded
+    row (a wall filling the view: the quicksort branch), empty rows and ties."""
+    from einet.geometry.compiled import sort_pixel_keys
+
+    rng = np.random.default_rng(0)
+    width, rows = 640, 6 * 352
+    pixel = rng.integers(0, rows * width, 30000, dtype=np.uint64)
+    pixel[:2000] = rng.integers(5 * width, 6 * width, 2000)  # one row with 2000 keys
+    depth = rng.uniform(0.1, 80, 30000).astype(np.float32)
+    depth[2000:2100] = depth[2100:2200]
+    keys = (pixel << np.uint64(32)) | depth.view(np.uint32).astype(np.uint64)
+    np.testing.assert_array_equal(sort_pixel_keys(keys, width, rows), np.sort(keys))
+    assert sort_pixel_keys(keys[:0], width, 0).shape == (0,)
+
+
 def test_appearance_takes_the_camera_nearest_the_centre():
     # Two cameras: the first looks forward, the second is turned 30 degrees to the right.
     turn = make_transform(np.array([[math.cos(-0.52), -math.sin(-0.52), 0], [math.sin(-0.52), math.cos(-0.52), 0],

@@ -158,6 +158,37 @@ def pixel_depth_keys(camera, u, v, depth, height, width, min_depth):
 
 
 @_jit
+def sort_pixel_keys(keys, width, n_rows):
+    """np.sort of `pixel_depth_keys` keys (flat pixel index (row * width + col) in the high word) in linear
+    time: a counting sort by image row, then each row's keys, a dozen or so, by insertion sort (NumPy's
+    quicksort of a frame's 30k keys costs 1.4 ms here, a fifth of the frame geometry's budget)."""
+    n = keys.shape[0]
+    starts = np.zeros(n_rows + 1, np.int64)
+    for j in range(n):
+        starts[np.int64(keys[j] >> np.uint64(32)) // width + 1] += 1
+    for r in range(n_rows):
+        starts[r + 1] += starts[r]
+    fill = starts[:-1].copy()
+    out = np.empty_like(keys)
+    for j in range(n):
+        r = np.int64(keys[j] >> np.uint64(32)) // width
+        out[fill[r]] = keys[j]
+        fill[r] += 1
+    for r in range(n_rows):
+        a, b = starts[r], starts[r + 1]
+        if b - a > 32:  # a crowded row (a wall right in front of the camera): quicksort
+            out[a:b] = np.sort(out[a:b])
+            continue
+        for i in range(a + 1, b):
+            key, k = out[i], i - 1
+            while k >= a and out[k] > key:
+                out[k + 1] = out[k]
+                k -= 1
+            out[k + 1] = key
+    return out
+
+
+@_jit
 def first_of_each_pixel(sorted_keys):
     """(pixel, float32 depth) of the first key of each pixel in sorted keys of `pixel_depth_keys`."""
     n = sorted_keys.shape[0]

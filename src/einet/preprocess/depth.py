@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.compiled import first_of_each_pixel, pixel_depth_keys
+from ..geometry.compiled import first_of_each_pixel, pixel_depth_keys, sort_pixel_keys
 from .cameras import CameraProjection, project_to_cameras
 
 
@@ -16,7 +16,8 @@ def sparse_depth_targets(projection: CameraProjection, height: int, width: int,
     depth = np.ascontiguousarray(projection.depth, dtype=np.float32)
     keys = pixel_depth_keys(projection.camera, projection.u, projection.v, depth, height, width,
                             np.float32(min_depth))
-    return first_of_each_pixel(np.sort(keys))
+    cameras = int(projection.camera.max()) + 1 if len(projection.camera) else 0
+    return first_of_each_pixel(sort_pixel_keys(keys, width, cameras * height))
 
 
 def sparse_depth(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray, height: int, width: int,
