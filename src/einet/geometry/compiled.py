@@ -226,3 +226,112 @@ def bilinear_into(out, rows, flat, width, height, u, v, base, scale):
             d0, d1 = np.float32(flat[top + dy, c]), np.float32(flat[top + dy + dx, c])
             upper = a + (b - a) * fx
             out[row, c] = (upper + (d0 + (d1 - d0) * fx - upper) * fy) * scale
+
+
+@_jit
+def spherical_coordinates(points, quarter_turns):
+    """The first half of `projection.spherical_project` for one (N, >=3) scan in one pass: x and y turned
+    by `quarter_turns` quarter turns about z (exactly, as `projection._yaw`), the range, and the sine of
+    the pitch (z / range clipped to [-1, 1], z / 1 where the range is 0), all in the points' dtype.
+
+    atan2 and asin then take x, y and the sine, and `spherical_pixels` finishes the pixels.
+    The arithmetic is the NumPy path's, operation for operation, so every value is bit for bit the same.
+    """
+    n = points.shape[0]
+    xr, yr = np.empty(n, points.dtype), np.empty(n, points.dtype)
+    rng, sine = np.empty(n, points.dtype), np.empty(n, points.dtype)
+    one = points.dtype.type(1.0)
+    turn = quarter_turns % 4
+    for i in range(n):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        if turn == 1:
+            x, y = -y, x
+        elif turn == 2:
+            x, y = -x, -y
+        elif turn == 3:
+            x, y = y, -x
+        r = np.sqrt(x * x + y * y + z * z)
+        s = z / (r if r > 0 else one)
+        xr[i], yr[i], rng[i], sine[i] = x, y, r, min(max(s, -one), one)
+    return xr, yr, rng, sine
+
+
+@_jit
+def _pixel_of_angles(atan, pitch, slack, width, height, w, h, one, pi, half, fov_down, fov):
+    """(flat pixel, sure) from atan2(y, x) and the pitch, in the NumPy path's float operations; `sure` says
+    the pixel stays the same when either angle moves by up to `slack` (0: always sure). Rounded float
+    operations are monotonic, so equal pixels at both ends of the slack mean the same pixel for any angle
+    in between, such as NumPy's own atan2 and asin when `atan` and `pitch` are approximations within it."""
+    col_lo = np.floor(half * (-(atan + slack) / pi + one) * w)
+    col_hi = np.floor(half * (-(atan - slack) / pi + one) * w)
+    row_lo = np.floor((one - (pitch + slack + fov_down) / fov) * h)
+    row_hi = np.floor((one - (pitch - slack + fov_down) / fov) * h)
+    col = min(max(col_lo, 0), w - one)
+    row = min(max(row_lo, 0), h - one)
+    sure = (col == min(max(col_hi, 0), w - one)) & (row == min(max(row_hi, 0), h - one))
+    return np.int64(row) * width + np.int64(col), sure
+
+
+@_jit
+def approximate_angles(x, y, sine, c):
+    """atan2(y, x) and asin(sine) in float64 polynomials, rounded to the inputs' dtype: about 2e-9 rad off,
+    in one branch-free (vectorised) pass, where NumPy's float32 functions are scalar libm calls (28 ns a
+    point here). c: the 10 coefficients of atan(a) ~ a (c0 + c1 a^2 + ...) on [0, 1]. asin(s) is
+    atan2(s, sqrt(1 - s^2)); atan2(0, 0) gives 0."""
+    n = x.shape[0]
+    atan, pitch = np.empty(n, x.dtype), np.empty(n, x.dtype)
+    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]
+    half_pi = np.pi / 2
+    for i in range(n):
+        for k in range(2):
+            if k == 0:
+                yi, xi = np.float64(y[i]), np.float64(x[i])
+            else:
+                si = np.float64(sine[i])
+                yi, xi = si, np.sqrt((1.0 - si) * (1.0 + si))
+            ax, ay = abs(xi), abs(yi)
+            big = max(ax, ay)
+            a = min(ax, ay) / (big if big > 0 else 1.0)
+            s = a * a
+            high = c5 + s * (c6 + s * (c7 + s * (c8 + s * c9)))
+            r = a * (c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * high)))))
+            r = half_pi - r if ay > ax else r
+            r = np.pi - r if xi < 0 else r
+            r = -r if yi < 0 else r
+            if k == 0:
+                atan[i] = r
+            else:
+                pitch[i] = r
+    return atan, pitch
+
+
+@_jit
+def spherical_pixels(x, y, atan, pitch, rng, valid, height, width, pi, half, fov_down, fov, max_range, slack):
+    """The second half of `projection.spherical_project`: the flat pixel row * W + col of each point (col =
+    floor(0.5 (-atan / pi + 1) W), row = floor((1 - (pitch + fov_down) / fov) H), clamped) from atan2(y, x)
+    and the pitch; H * W for points out of range or not `valid`. With a `slack`, -1 where the pixel could
+    change if either angle moved by up to `slack` radians, or where x or y is 0 (the sign of a zero decides
+    atan2): the caller redoes those with NumPy's own functions and no slack.
+
+    Rounded float operations are monotonic, so equal pixels at both ends of the slack mean the same pixel
+    for any angle in between, such as NumPy's own atan2 and asin when `atan` and `pitch` approximate them
+    within it. The constants come in the points' dtype, as NumPy casts Python floats, so that each
+    operation rounds as the NumPy path's does.
+    """
+    one, zero = rng.dtype.type(1.0), rng.dtype.type(0.0)
+    w, h = rng.dtype.type(width), rng.dtype.type(height)
+    pixel = np.empty(rng.shape[0], np.int64)
+    for i in range(rng.shape[0]):
+        col_lo = np.floor(half * (-(atan[i] + slack) / pi + one) * w)
+        col_hi = np.floor(half * (-(atan[i] - slack) / pi + one) * w)
+        row_lo = np.floor((one - (pitch[i] + slack + fov_down) / fov) * h)
+        row_hi = np.floor((one - (pitch[i] - slack + fov_down) / fov) * h)
+        col = min(max(col_lo, zero), w - one)
+        row = min(max(row_lo, zero), h - one)
+        sure = (col == min(max(col_hi, zero), w - one)) & (row == min(max(row_hi, zero), h - one))
+        sure &= (slack == zero) | ((x[i] != zero) & (y[i] != zero))
+        r = rng[i]
+        inside = valid[i] & (r > zero) & (r < max_range)
+        p = np.int64(row) * width + np.int64(col)
+        pixel[i] = height * width if not inside else (p if sure else -1)
+    return pixel
