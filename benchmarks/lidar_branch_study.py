@@ -6,16 +6,20 @@ images held in memory (no camera branch, no data loader: a minute or two per var
 full EINet). Variants: the range channel only, the rendered image (range + RGB + visibility), a branch of
 twice the width with half the column pooling, and the rendered image with simulated parked cars (blocks
 of near range in the lower rows) as augmentation. Reference in the same run: the training-free scan
-context and handcrafted fusion descriptors on the same test queries. This is the study behind the README's
-remark that range-image branches stay below the training-free floor on the `small` world.
+context and handcrafted fusion descriptors on the same test queries, and two training-free descriptors of
+the very rendered image the branch reads (its colours pooled in yaw-invariant bands, alone and beside scan
+context), which show what its input holds. This is the study behind the README's remark that range-image
+branches stay below the training-free floor on the `small` world.
 
     einet demo                     # once: the world, the split and the cache
     python benchmarks/lidar_branch_study.py [--variants range,rendered,wide,occluders] [--epochs 6]
+    python benchmarks/lidar_branch_study.py --variants rendered --epochs 20 --lr-step 5   # the paper's schedule
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -69,8 +73,24 @@ def parked_cars(images: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
     return images
 
 
+def rendered_colour(images: torch.Tensor, bands: int = 4, sectors: int = 48, harmonics: int = 8) -> torch.Tensor:
+    """A training-free descriptor of the rendered range images' colours (B, 5, 32, W): the mean colour of
+    the visible points in bands of rows x sectors of columns, as chromaticity and (lightly weighted)
+    brightness relative to the frame's mean (as `colour_layout_camera` does with the images), then the
+    magnitudes of the first Fourier harmonics along the sectors, which a yaw rotation leaves unchanged."""
+    rgb, seen = images[:, 1:4], (images[:, 4:5] > 0).float()
+    b, _, h, w = rgb.shape
+    cells = (b, -1, bands, h // bands, sectors, w // sectors)
+    mean = (rgb * seen).view(cells).sum((3, 5)) / seen.view(cells).sum((3, 5)).clamp(min=1)
+    brightness = mean.sum(1, keepdim=True).clamp(min=1e-3)
+    chroma = mean / brightness
+    features = torch.cat([chroma - chroma.mean((2, 3), keepdim=True),
+                          0.1 * (brightness / brightness.mean((2, 3), keepdim=True) - 1)], 1)
+    return nn.functional.normalize(torch.fft.rfft(features, dim=-1).abs()[..., :harmonics].flatten(1), dim=-1)
+
+
 def train_and_score(variant: str, data: torch.Tensor, index: dict, tuples: list, db, test, epochs: int,
-                    seed: int) -> dict:
+                    seed: int, lr_step: int) -> dict:
     from einet.benchmark.metrics import evaluate_descriptors
     from einet.models.losses import lazy_triplet_loss, split_tuples
 
@@ -78,6 +98,7 @@ def train_and_score(variant: str, data: torch.Tensor, index: dict, tuples: list,
     torch.manual_seed(seed)
     model = LidarBranch(channels, d_model, pool)
     optimiser = torch.optim.Adam(model.parameters(), lr=1e-4)
+    schedule = torch.optim.lr_scheduler.StepLR(optimiser, lr_step or epochs + 1, 0.5)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     for _ in tqdm(range(epochs), desc=variant, unit="epoch"):
@@ -88,6 +109,7 @@ def train_and_score(variant: str, data: torch.Tensor, index: dict, tuples: list,
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
+        schedule.step()
     model.eval()
 
     def describe(tokens):
@@ -109,6 +131,8 @@ def main(argv=None) -> dict:
     parser.add_argument("--location", default="boston-seaport")
     parser.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated: {', '.join(VARIANTS)}")
     parser.add_argument("--epochs", type=int, default=6)
+    parser.add_argument("--lr-step", type=int, default=0, help="halve the lr every N epochs (the paper: 5; "
+                        "default: constant lr 1e-4)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     variants = args.variants.split(",")
@@ -137,21 +161,30 @@ def main(argv=None) -> dict:
     reader = NuScenesReader(args.dataroot, args.version)
     desc = descriptors(reader, sorted(set(db.tokens) | set(test.tokens)), {m: create_model(m).eval() for m in floor})
     results = {}
+    colour = rendered_colour(data).numpy()
+    desc["rendered_colour"] = {t: colour[index[t]] for t in db.tokens + test.tokens}
+    w = 0.4  # scan context's weight beside the colours (the handcrafted fusion's is 0.6)
+    desc["scan_context + rendered_colour"] = {
+        t: np.concatenate([math.sqrt(w) * desc[floor[0]][t], math.sqrt(1 - w) * colour[index[t]]])
+        for t in db.tokens + test.tokens}
+    floor = (*floor, "rendered_colour", "scan_context + rendered_colour")
     for name in floor:
         r = evaluate_descriptors(np.stack([desc[name][t] for t in db.tokens]),
                                  np.stack([desc[name][t] for t in test.tokens]), test.ground_truth)
         results[name] = {"recall_at": {str(n): float(v) for n, v in r.recall_at.items()}, "seconds": None}
     for variant in variants:
-        results[variant] = train_and_score(variant, data, index, tuples, db, test, args.epochs, args.seed)
+        results[variant] = train_and_score(variant, data, index, tuples, db, test, args.epochs, args.seed,
+                                           args.lr_step)
         print(f"{variant}: AR@1 {results[variant]['recall_at']['1']:.1f}", flush=True)
 
-    rows = [[name, "training-free" if name in floor else f"epochs: {args.epochs}", *(f"{r['recall_at'][n]:.1f}"
-             for n in ("1", "5", "10", "20")), "" if r["seconds"] is None else f"{r['seconds']:.0f}"]
-            for name, r in results.items()]
+    schedule = f", lr x0.5 every {args.lr_step}" if args.lr_step else ""
+    rows = [[name, "training-free" if name in floor else f"epochs: {args.epochs}{schedule}",
+             *(f"{r['recall_at'][n]:.1f}" for n in ("1", "5", "10", "20")),
+             "" if r["seconds"] is None else f"{r['seconds']:.0f}"] for name, r in results.items()]
     print_table(f"EINet's LiDAR branch alone vs the training-free floor ({args.location}, test queries, AR@N %)",
                 ["descriptor", "training", "AR@1", "AR@5", "AR@10", "AR@20", "train s"], rows)
-    path = save("lidar_branch_study", {"split": args.split, "epochs": args.epochs, "seed": args.seed,
-                                       "results": results})
+    path = save("lidar_branch_study", {"split": args.split, "epochs": args.epochs, "lr_step": args.lr_step,
+                                       "seed": args.seed, "results": results})
     print(f"\nwritten {path}")
     return results
 
