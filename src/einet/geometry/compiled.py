@@ -15,10 +15,35 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 # error_model="numpy": a division by zero gives inf as in NumPy instead of a check per division, which
 # would also stop LLVM from vectorising the loops.
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@intrinsic
+def _prefetch(typingctx, array, row):
+    """Ask the CPU to start loading array[row, 0, ...] into the caches (LLVM's prefetch: for reading, kept
+    in all cache levels), without waiting for it as a load would."""
+
+    def codegen(context, builder, signature, args):
+        array_type = signature.args[0]
+        data = context.make_array(array_type)(context, builder, args[0])
+        zero = context.get_constant(types.intp, 0)
+        ptr = cgutils.get_item_pointer(context, builder, array_type, data, [args[1]] + [zero] * (array_type.ndim - 1),
+                                       wraparound=False)
+        byte_ptr = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [byte_ptr, i32, i32, i32]),
+                                            "llvm.prefetch.p0i8")
+        read, keep_everywhere, data_cache = ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)
+        builder.call(fn, [builder.bitcast(ptr, byte_ptr), read, keep_everywhere, data_cache])
+        return context.get_dummy_value()
+
+    return types.void(array, row), codegen
 
 
 @_jit
@@ -204,21 +229,36 @@ def first_of_each_pixel(sorted_keys):
 
 
 @_jit
+def _top_left(u, v, width, height):
+    """The bilinear sample's top-left pixel (x0, y0) and weights (fx, fy) at continuous coordinates u, v
+    (pixel centres at +0.5), edges clamped. The corner stays one pixel inside the far edges so that its
+    neighbours exist; at the edge the weight goes to 1 instead (the same value as clamping the neighbour)."""
+    x = min(max(u - 0.5, 0.0), width - 1.0)
+    y = min(max(v - 0.5, 0.0), height - 1.0)
+    x0, y0 = min(int(x), max(width - 2, 0)), min(int(y), max(height - 2, 0))
+    return x0, y0, np.float32(x - x0), np.float32(y - y0)
+
+
+@_jit
 def bilinear_into(out, rows, flat, width, height, u, v, base, scale):
     """out[rows[i]] = scale * the bilinear sample i of uint8 images flattened to (images * H * W, C), at
     continuous pixel coordinates u, v (pixel centres at +0.5), edges clamped; base[i] is sample i's image
-    offset (image index * H * W). Writing the rows here spares NumPy's slow (N, C) row scatter."""
+    offset (image index * H * W). Writing the rows here spares NumPy's slow (N, C) row scatter.
+
+    The samples fall anywhere in six 1600 x 900 images (26 MB, which the JPEG decoding has just pushed out
+    of the caches), so each waits on memory: prefetching the two image rows of the sample 16 ahead keeps
+    several loads in flight and halves the time (1.9 -> 0.8 ms for 18k samples after decoding here)."""
     channels = flat.shape[1]
     dx = 1 if width > 1 else 0
     dy = width if height > 1 else 0
-    x_last, y_last = max(width - 2, 0), max(height - 2, 0)
-    for i in range(u.shape[0]):
-        x = min(max(u[i] - 0.5, 0.0), width - 1.0)
-        y = min(max(v[i] - 0.5, 0.0), height - 1.0)
-        # The top-left corner stays one pixel inside the far edges so that its neighbours exist; at the edge
-        # the weight goes to 1 instead (the same value as clamping the neighbour).
-        x0, y0 = min(int(x), x_last), min(int(y), y_last)
-        fx, fy = np.float32(x - x0), np.float32(y - y0)
+    n = u.shape[0]
+    for i in range(n):
+        if i + 16 < n:
+            x0, y0, _, _ = _top_left(u[i + 16], v[i + 16], width, height)
+            ahead = base[i + 16] + y0 * width + x0
+            _prefetch(flat, ahead)
+            _prefetch(flat, ahead + dy)
+        x0, y0, fx, fy = _top_left(u[i], v[i], width, height)
         top = base[i] + y0 * width + x0
         row = rows[i]
         for c in range(channels):
