@@ -297,22 +297,6 @@ def spherical_coordinates(points, quarter_turns):
 
 
 @_jit
-def _pixel_of_angles(atan, pitch, slack, width, height, w, h, one, pi, half, fov_down, fov):
-    """(flat pixel, sure) from atan2(y, x) and the pitch, in the NumPy path's float operations; `sure` says
-    the pixel stays the same when either angle moves by up to `slack` (0: always sure). Rounded float
-    operations are monotonic, so equal pixels at both ends of the slack mean the same pixel for any angle
-    in between, such as NumPy's own atan2 and asin when `atan` and `pitch` are approximations within it."""
-    col_lo = np.floor(half * (-(atan + slack) / pi + one) * w)
-    col_hi = np.floor(half * (-(atan - slack) / pi + one) * w)
-    row_lo = np.floor((one - (pitch + slack + fov_down) / fov) * h)
-    row_hi = np.floor((one - (pitch - slack + fov_down) / fov) * h)
-    col = min(max(col_lo, 0), w - one)
-    row = min(max(row_lo, 0), h - one)
-    sure = (col == min(max(col_hi, 0), w - one)) & (row == min(max(row_hi, 0), h - one))
-    return np.int64(row) * width + np.int64(col), sure
-
-
-@_jit
 def approximate_angles(x, y, sine, c):
     """atan2(y, x) and asin(sine) in float64 polynomials, rounded to the inputs' dtype: about 2e-9 rad off,
     in one branch-free (vectorised) pass, where NumPy's float32 functions are scalar libm calls (28 ns a

@@ -167,7 +167,7 @@ def _pixels_of_one_scan(points: np.ndarray, spec: RangeImageSpec, valid=None) ->
     per-frame preprocessing: the values of `spherical_project` in a third of its time (0.7 instead of 2.1 ms
     for a nuScenes-sized scan here, of the frame geometry's 5 ms budget).
 
-    Two compiled passes replace some thirty NumPy ones, and polynomial atan2 and asin replace NumPy's float32
+    Three compiled passes replace some thirty NumPy ones, and polynomial atan2 and asin replace NumPy's float32
     ones (scalar libm calls, two thirds of the time). An approximation, or any other library's functions,
     differs from NumPy's in the last bits, which would move points lying at a pixel edge; so each point whose
     pixel could change within a bound far above that difference (64 units in the last place of pi) is
