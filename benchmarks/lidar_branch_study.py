@@ -33,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, save  # noqa: E402
 from world_difficulty import descriptors  # noqa: E402
 
+from einet.models.handcrafted import relative_colour  # noqa: E402
 from einet.models.layers.netvlad import NetVLADLoupe  # noqa: E402
 from einet.models.layers.overlap import OverlapModule, pool_columns  # noqa: E402
 
@@ -82,10 +83,7 @@ def rendered_colour(images: torch.Tensor, bands: int = 4, sectors: int = 48, har
     b, _, h, w = rgb.shape
     cells = (b, -1, bands, h // bands, sectors, w // sectors)
     mean = (rgb * seen).view(cells).sum((3, 5)) / seen.view(cells).sum((3, 5)).clamp(min=1)
-    brightness = mean.sum(1, keepdim=True).clamp(min=1e-3)
-    chroma = mean / brightness
-    features = torch.cat([chroma - chroma.mean((2, 3), keepdim=True),
-                          0.1 * (brightness / brightness.mean((2, 3), keepdim=True) - 1)], 1)
+    features = relative_colour(mean, 1, (2, 3), 0.1)
     return nn.functional.normalize(torch.fft.rfft(features, dim=-1).abs()[..., :harmonics].flatten(1), dim=-1)
 
 

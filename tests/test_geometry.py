@@ -116,8 +116,9 @@ def test_range_image_torch_matches_numpy_and_has_gradients():
 
 
 def test_one_scan_pixels_are_numpys_also_at_pixel_edges():
-    """One NumPy scan takes torch's atan2 and asin and redoes the points near a pixel edge with NumPy's: its
-    pixels must be the array-API path's (NumPy's) exactly, also for points where torch's own differ."""
+    """One NumPy scan takes polynomial atan2 and asin and redoes the points near a pixel edge with NumPy's:
+    its pixels must be the array-API path's (NumPy's) exactly, also at edges where libraries disagree (torch's
+    float32 pixels differ there)."""
     from einet.geometry.projection import _pixels_of_one_scan
 
     rng = np.random.default_rng(3)

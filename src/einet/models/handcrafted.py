@@ -27,6 +27,18 @@ def _l2(x: torch.Tensor) -> torch.Tensor:
     return nn.functional.normalize(x, dim=-1)
 
 
+def relative_colour(cells: torch.Tensor, colour_dim: int, frame_dims: tuple[int, ...],
+                    intensity_weight: float) -> torch.Tensor:
+    """Mean colours of cells (3 along `colour_dim`) as chromaticity and `intensity_weight` x brightness, both
+    relative to their mean over `frame_dims` (the whole frame): exposure cancels exactly and a colour cast to
+    first order, while each cell keeps its own hue."""
+    brightness = cells.sum(dim=colour_dim, keepdim=True).clamp(min=1e-3)
+    chroma = cells / brightness
+    chroma = chroma - chroma.mean(dim=frame_dims, keepdim=True)
+    brightness = brightness / brightness.mean(dim=frame_dims, keepdim=True) - 1
+    return torch.cat([chroma, intensity_weight * brightness], colour_dim)
+
+
 class ScanContextLidar(PlaceModel):
     required_inputs = ("points",)
 
@@ -75,11 +87,7 @@ class ColourLayoutCamera(PlaceModel):
         # mean over all six views, which cancels exposure exactly and a colour cast to first order but keeps
         # each view's own colours (dividing each image by its own mean would erase the hue of the facade
         # that fills it).
-        brightness = cells.sum(dim=2, keepdim=True)
-        chroma = cells / brightness
-        chroma = chroma - chroma.mean(dim=(1, 3), keepdim=True)
-        brightness = brightness / brightness.mean(dim=(1, 3), keepdim=True) - 1
-        features = torch.cat([chroma, self.intensity_weight * brightness], 2)  # (B, V, 4, cells)
+        features = relative_colour(cells, 2, (1, 3), self.intensity_weight)  # (B, V, 4, cells)
         if self.direction_invariant:
             features = self.pair_opposite_views(features)
         features = features.flatten(1)
