@@ -193,16 +193,16 @@ def _pixels_of_one_scan(points: np.ndarray, spec: RangeImageSpec, valid=None) ->
     return pixel, rng
 
 
-def _fit_atan(degree: int = 9) -> np.ndarray:
-    """Coefficients c of atan(a) ~ a (c0 + c1 a^2 + ... ) on [0, 1]: least squares at Chebyshev nodes, about
-    2e-9 rad off at degree 9 (the test measures it)."""
-    a = np.cos(np.linspace(0, np.pi, 4001)) * 0.5 + 0.5
-    ratio = np.ones_like(a)
-    ratio[a > 0] = np.arctan(a[a > 0]) / a[a > 0]
+def fit_odd_function(fn, upper: float, degree: int) -> np.ndarray:
+    """Coefficients c of an odd function fn(a) ~ a (c0 + c1 a^2 + ...) on [0, upper]: least squares at
+    Chebyshev nodes. atan on [0, 1] at degree 9 is about 2e-9 rad off (the tests measure each use)."""
+    a = (np.cos(np.linspace(0, np.pi, 4001)) * 0.5 + 0.5) * upper
+    ratio = np.ones_like(a)  # fn(a) / a -> fn'(0) = 1 at a = 0 for atan and asin
+    ratio[a > 0] = fn(a[a > 0]) / a[a > 0]
     return np.polynomial.polynomial.polyfit(a * a, ratio, degree)
 
 
-_ATAN_COEFFICIENTS = _fit_atan()
+_ATAN_COEFFICIENTS = fit_odd_function(np.arctan, 1.0, 9)
 
 
 def image_of_winners(winner, rng, spec: RangeImageSpec, features=None):
