@@ -166,7 +166,7 @@ def test_pseudo_depth_batches_cameras_and_masks():
 
 
 def test_pseudo_depth_fast_path_equals_the_differentiable_one_and_the_generic_projection():
-    """Inference (int32 scatter, in bands on the CPU or at once as on a GPU) and training (one float scatter
+    """Inference (int32 scatter, compiled on the CPU or in torch as on a GPU) and training (one float scatter
     with gradients) give the same image, and agree with `range_image` of the back-projected points."""
     b, c, h, w = 2, 3, 200, 90  # 200 rows: one full band of rows and a partial one
     gen = torch.Generator().manual_seed(1)
@@ -179,10 +179,10 @@ def test_pseudo_depth_fast_path_equals_the_differentiable_one_and_the_generic_pr
     cam_to_lidar[:, :, :3, 3] = torch.tensor([0.4, 1.1, -0.2])
     k = torch.tensor([[60.0, 0, 45], [0, 60, 100], [0, 0, 1]]).repeat(b, c, 1, 1)
     valid = torch.rand(b, c, h, w, generator=gen) > 0.2
-    fast = pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, banded=True)
+    fast = pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, compiled=True)
     trained = pseudo_depth_range_image(depth.clone().requires_grad_(True), k, cam_to_lidar, valid=valid)
     assert torch.equal(fast, trained.detach())
-    assert torch.equal(fast, pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, banded=False))
+    assert torch.equal(fast, pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, compiled=False))
     assert torch.equal(fast, pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid))
     # The generic projection of the same points (built the slow way, pixel by pixel through K^-1).
     v, u = torch.meshgrid(torch.arange(h) + 0.5, torch.arange(w) + 0.5, indexing="ij")
