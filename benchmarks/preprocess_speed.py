@@ -7,8 +7,10 @@
    Timed twice: in alternation with the reference, and each call right after decoding the frame's six JPEGs
    with the reader's `read_image`, as `einet preprocess` runs it (the decoding, not timed, leaves the
    images and the geometry's own data out of the caches; the figure a user's preprocessing sees).
-2. Pseudo depth -> 352 x 1056 range image from 6 x 352 x 640 depth maps, torch on the CPU. Reference: the
-   same in NumPy with sort-and-assign. Target: <= 15 ms on the CPU (the paper: 114.7 ms); <= 1 ms on a GPU.
+2. Pseudo depth -> 352 x 1056 range image from 6 x 352 x 640 depth maps: the compiled CPU path (on a GPU,
+   torch). Reference: the same in NumPy with sort-and-assign; beside it, torch's own path on the CPU, whose
+   image the compiled one must equal bit for bit. Target: <= 15 ms on the CPU (the paper: 114.7 ms); <= 1 ms
+   on a GPU.
 3. `einet preprocess` end to end (JPEG decoding included) on the `tiny` world, one worker. Target:
    >= 10 frames/s per core.
 
@@ -194,6 +196,11 @@ def main(argv=None) -> dict:
 
     t_pseudo, t_pseudo_ref, pseudo, pseudo_ref = timed_pair(run_pseudo, lambda: reference_pseudo(*inputs), repeat=10)
     agree = float(np.mean(np.isclose(pseudo[0, 0].cpu().numpy(), pseudo_ref, atol=1e-3)))
+    t_pseudo_again = t_pseudo_torch = same_as_torch = None
+    if args.device == "cpu":
+        t_pseudo_again, t_pseudo_torch, pseudo_again, pseudo_torch = timed_pair(
+            run_pseudo, lambda: pseudo_depth_range_image(*inputs, compiled=False), repeat=10)
+        same_as_torch = bool(torch.equal(pseudo_again, pseudo_torch))
 
     from einet.benchmark import SplitConfig, build
     from einet.preprocess.cache import CacheConfig
@@ -213,6 +220,9 @@ def main(argv=None) -> dict:
              f"{1000 * t_decoded_ref:.1f}", f"{t_decoded_ref / t_decoded:.1f}x", "as in einet preprocess"],
             [f"pseudo depth -> range, 6 x 352 x 640, {args.device}", f"{1000 * t_pseudo:.1f}",
              f"{1000 * t_pseudo_ref:.1f}", f"{t_pseudo_ref / t_pseudo:.1f}x", f"pixels agreeing: {100 * agree:.2f} %"],
+            *([["the same against torch's CPU path (compiled=False)", f"{1000 * t_pseudo_again:.1f}",
+                f"{1000 * t_pseudo_torch:.1f}", f"{t_pseudo_torch / t_pseudo_again:.1f}x",
+                f"image identical: {same_as_torch}"]] if t_pseudo_torch else []),
             ["einet preprocess, tiny world, 1 worker", f"{1000 / fps:.1f}", "", "", f"{fps:.1f} frames/s"]]
     print_table(f"Preprocessing (ms per frame; torch threads {args.threads})",
                 ["step", "ours ms", "reference ms", "speed-up", "check"], rows)
@@ -220,6 +230,8 @@ def main(argv=None) -> dict:
                "geometry_after_decoding_ms": 1000 * t_decoded,
                "geometry_after_decoding_reference_ms": 1000 * t_decoded_ref,
                "pseudo_ms": 1000 * t_pseudo, "pseudo_reference_ms": 1000 * t_pseudo_ref, "pseudo_agree": agree,
+               "pseudo_torch_ms": t_pseudo_torch and 1000 * t_pseudo_torch,
+               "pseudo_identical_to_torch": same_as_torch,
                "device": args.device, "threads": args.threads, "preprocess_frames_per_s": fps}
     path = save("preprocess_speed", payload)
     print(f"\nwritten {path}")
