@@ -85,6 +85,16 @@ def scatter_nearest(pixel, depth_bits, n_pixels):
 
 
 @_jit
+def points_of_winners(winner, n_points):
+    """(n_points,) bool: which points won a pixel, from `winner` (each pixel's point index, -1 where empty)."""
+    won = np.zeros(n_points, np.bool_)
+    for p in range(winner.shape[0]):
+        if winner[p] >= 0:
+            won[winner[p]] = True
+    return won
+
+
+@_jit
 def camera_nearest_centre(camera, point, u, v, depth, needed, n_points, width, height, min_depth):
     """For each of n_points points, the index of its (camera, point) pair whose pixel lies nearest the
     image centre, -1 where it has none deeper than min_depth or is not `needed`.

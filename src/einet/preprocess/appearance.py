@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry import image_of_winners, range_image_winners
-from ..geometry.compiled import bilinear_into, camera_nearest_centre
+from ..geometry.compiled import bilinear_into, camera_nearest_centre, points_of_winners
 from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
 from .cameras import CameraProjection, project_to_cameras
 from .lidar import remove_close
@@ -42,12 +42,14 @@ def bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray, base: np.ndarray |
 
 def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
                       min_depth: float = 1.0, projection: CameraProjection | None = None,
-                      needed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      needed: np.ndarray | None = None, out: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) RGB in 0..1 and (N,) visibility for LiDAR-frame points, from (C, H, W, 3) uint8 images.
 
     `projection` may pass the points' projection into these cameras (at the images' resolution) when the
     caller has it already. `needed`, an (N,) mask, limits the work to those points (the others get colour
     0 and visibility False): a range image keeps one point per pixel, and sampling is the costly part.
+    `out`, an (N, 3) float32 array of zeros (a view into a wider one may be), receives the RGB.
     """
     n_cams, h, w = images.shape[:3]
     if n_cams > 8:
@@ -61,7 +63,7 @@ def render_appearance(points: np.ndarray, images: np.ndarray, intrinsics: np.nda
                                  np.float32(min_depth))
     visible = pair >= 0
     chosen = pair[visible]
-    rgb = np.zeros((len(points), 3), np.float32)
+    rgb = np.zeros((len(points), 3), np.float32) if out is None else out
     bilinear(images, p.u[chosen], p.v[chosen], p.camera[chosen] * (h * w), rows=p.point[chosen], out=rgb, scale=1 / 255)
     return rgb, visible
 
@@ -77,8 +79,8 @@ def rendered_range_image(points: np.ndarray, images: np.ndarray, intrinsics: np.
     # The pixel winners first, then colours for those alone (about 2 in 3 points in a nuScenes-sized scan).
     # float32 as LCPR's range projection of float32 scans (and nuScenes' .pcd.bin): the same pixels as it.
     winner, ranges = range_image_winners(kept[:, :3].astype(np.float32), spec)
-    needed = np.zeros(len(kept), bool)
-    needed[winner[winner >= 0]] = True
-    rgb, visible = render_appearance(kept, images, intrinsics, lidar_to_cams, projection=projection, needed=needed)
-    features = np.concatenate([rgb, visible[:, None].astype(np.float32)], 1)
+    features = np.zeros((len(kept), 4), np.float32)  # R, G, B, visible, written in place (no concatenation)
+    _, visible = render_appearance(kept, images, intrinsics, lidar_to_cams, projection=projection,
+                                   needed=points_of_winners(winner, len(kept)), out=features[:, :3])
+    features[:, 3] = visible
     return image_of_winners(winner, ranges, spec, features).astype(np.float32, copy=False)
