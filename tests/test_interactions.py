@@ -39,20 +39,25 @@ def test_sparse_depth_by_hand():
     assert (depth > 0).sum() == 2
 
 
-def test_depth_keys_sort_as_numpy_sorts_them():
-    """The linear-time sort of (pixel, depth) keys gives np.sort's order, with rows of a few keys, a crowded
-    row (a wall filling the view: the quicksort branch), empty rows and ties."""
-    from einet.geometry.compiled import sort_pixel_keys
+def test_nearest_of_each_pixel_equals_numpys_sort_and_first():
+    """The linear-time grouping of (pixel, depth) keys gives what np.sort and taking each pixel's first key
+    give, with rows of a few keys, a crowded row (a wall filling the view), empty rows and ties."""
+    from einet.geometry.compiled import nearest_of_each_pixel
 
     rng = np.random.default_rng(0)
     width, rows = 640, 6 * 352
     pixel = rng.integers(0, rows * width, 30000, dtype=np.uint64)
     pixel[:2000] = rng.integers(5 * width, 6 * width, 2000)  # one row with 2000 keys
+    pixel[2000:2100] = pixel[2100:2200]  # pixels hit twice, at the same or another depth
     depth = rng.uniform(0.1, 80, 30000).astype(np.float32)
-    depth[2000:2100] = depth[2100:2200]
+    depth[2000:2050] = depth[2100:2150]
     keys = (pixel << np.uint64(32)) | depth.view(np.uint32).astype(np.uint64)
-    np.testing.assert_array_equal(sort_pixel_keys(keys, width, rows), np.sort(keys))
-    assert sort_pixel_keys(keys[:0], width, 0).shape == (0,)
+    ordered = np.sort(keys)
+    first = np.r_[True, (ordered[1:] >> np.uint64(32)) != (ordered[:-1] >> np.uint64(32))]
+    pixels, depths = nearest_of_each_pixel(keys, width, rows)
+    np.testing.assert_array_equal(pixels, (ordered[first] >> np.uint64(32)).astype(np.int64))
+    np.testing.assert_array_equal(depths, (ordered[first] & np.uint64(0xFFFFFFFF)).astype(np.uint32).view(np.float32))
+    assert len(pixels) < 29000 and [len(a) for a in nearest_of_each_pixel(keys[:0], width, 0)] == [0, 0]
 
 
 def test_appearance_takes_the_camera_nearest_the_centre():

@@ -193,48 +193,51 @@ def pixel_depth_keys(camera, u, v, depth, height, width, min_depth):
 
 
 @_jit
-def sort_pixel_keys(keys, width, n_rows):
-    """np.sort of `pixel_depth_keys` keys (flat pixel index (row * width + col) in the high word) in linear
-    time: a counting sort by image row, then each row's keys, a dozen or so, by insertion sort (NumPy's
-    quicksort of a frame's 30k keys costs 1.4 ms here, a fifth of the frame geometry's budget)."""
-    n = keys.shape[0]
-    starts = np.zeros(n_rows + 1, np.int64)
-    for j in range(n):
-        starts[np.int64(keys[j] >> np.uint64(32)) // width + 1] += 1
-    for r in range(n_rows):
-        starts[r + 1] += starts[r]
-    fill = starts[:-1].copy()
-    out = np.empty_like(keys)
-    for j in range(n):
-        r = np.int64(keys[j] >> np.uint64(32)) // width
-        out[fill[r]] = keys[j]
-        fill[r] += 1
-    for r in range(n_rows):
-        a, b = starts[r], starts[r + 1]
-        if b - a > 32:  # a crowded row (a wall right in front of the camera): quicksort
-            out[a:b] = np.sort(out[a:b])
-            continue
-        for i in range(a + 1, b):
-            key, k = out[i], i - 1
-            while k >= a and out[k] > key:
-                out[k + 1] = out[k]
-                k -= 1
-            out[k + 1] = key
+def _stable_order(bucket, n_buckets, among):
+    """The indices `among`, stably ordered by bucket[index] in [0, n_buckets): a counting sort."""
+    starts = np.zeros(n_buckets + 1, np.int64)
+    for i in among:
+        starts[bucket[i] + 1] += 1
+    for b in range(n_buckets):
+        starts[b + 1] += starts[b]
+    out = np.empty_like(among)
+    for i in among:
+        out[starts[bucket[i]]] = i
+        starts[bucket[i]] += 1
     return out
 
 
 @_jit
-def first_of_each_pixel(sorted_keys):
-    """(pixel, float32 depth) of the first key of each pixel in sorted keys of `pixel_depth_keys`."""
-    n = sorted_keys.shape[0]
+def nearest_of_each_pixel(keys, width, n_rows):
+    """(pixel, float32 depth) of the nearest key of each pixel among `pixel_depth_keys` keys (flat pixel
+    row * width + col in the high word), pixels ascending.
+
+    Linear time: two stable counting sorts, by column and then by row, put each pixel's keys together in
+    pixel order, and one pass keeps each pixel's smallest depth. (NumPy's quicksort of a frame's 30k keys
+    took 1.4 ms here, a fifth of the frame geometry's budget; a counting sort by row with an insertion sort
+    inside each row, 0.6 ms on the scans of random order the benchmark draws.) The row is (pixel + 0.5)
+    times 1 / width, truncated: exact (the product is off by under 1e-12, the half pixel keeps it 0.5 /
+    width from an integer), where an integer division by a width known only at run time costs ~40 cycles.
+    """
+    n = keys.shape[0]
+    inverse = 1.0 / width
+    rows, cols = np.empty(n, np.int64), np.empty(n, np.int64)
+    for j in range(n):
+        pixel = np.int64(keys[j] >> np.uint64(32))
+        rows[j] = np.int64((np.float64(pixel) + 0.5) * inverse)
+        cols[j] = pixel - rows[j] * width
+    order = _stable_order(rows, n_rows, _stable_order(cols, width, np.arange(n)))
     pixels = np.empty(n, np.int64)
     bits = np.empty(n, np.uint32)
     m = 0
-    for j in range(n):
-        pixel = np.int64(sorted_keys[j] >> np.uint64(32))
+    for j in order:
+        pixel = np.int64(keys[j] >> np.uint64(32))
+        depth = np.uint32(keys[j] & np.uint64(0xFFFFFFFF))
         if m == 0 or pixels[m - 1] != pixel:
-            pixels[m], bits[m] = pixel, np.uint32(sorted_keys[j] & np.uint64(0xFFFFFFFF))
+            pixels[m], bits[m] = pixel, depth
             m += 1
+        elif depth < bits[m - 1]:  # non-negative float32 bit patterns order like the depths
+            bits[m - 1] = depth
     return pixels[:m].copy(), bits[:m].copy().view(np.float32)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.compiled import first_of_each_pixel, pixel_depth_keys, sort_pixel_keys
+from ..geometry.compiled import nearest_of_each_pixel, pixel_depth_keys
 from .cameras import CameraProjection, project_to_cameras
 
 
@@ -12,12 +12,12 @@ def sparse_depth_targets(projection: CameraProjection, height: int, width: int,
                          min_depth: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
     """(flat index camera * H * W + row * W + col, float32 depth) of the nearest point at every hit pixel,
     indices ascending. `projection` at this (H, W) resolution."""
-    # One sort of packed keys (pixel, depth bits): the first key of each pixel holds its nearest depth.
+    # Packed keys (pixel, depth bits), grouped by pixel in linear time; each pixel keeps its nearest depth.
     depth = np.ascontiguousarray(projection.depth, dtype=np.float32)
     keys = pixel_depth_keys(projection.camera, projection.u, projection.v, depth, height, width,
                             np.float32(min_depth))
     cameras = int(projection.camera.max()) + 1 if len(projection.camera) else 0
-    return first_of_each_pixel(sort_pixel_keys(keys, width, cameras * height))
+    return nearest_of_each_pixel(keys, width, cameras * height)
 
 
 def sparse_depth(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray, height: int, width: int,
