@@ -173,7 +173,7 @@ def test_pseudo_depth_batches_cameras_and_masks():
 def test_pseudo_depth_fast_path_equals_the_differentiable_one_and_the_generic_projection():
     """Inference (int32 scatter, compiled on the CPU or in torch as on a GPU) and training (one float scatter
     with gradients) give the same image, and agree with `range_image` of the back-projected points."""
-    b, c, h, w = 2, 3, 200, 90  # 200 rows: one full band of rows and a partial one
+    b, c, h, w = 2, 3, 200, 90  # rows of 90: a ragged tail for the compiled and torch vector loops
     gen = torch.Generator().manual_seed(1)
     depth = torch.rand(b, c, h, w, generator=gen) * 90 + 0.5  # some beyond the 80 m range
     yaw = torch.tensor([0.0, 2.0, 4.0])

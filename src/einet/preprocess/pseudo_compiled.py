@@ -19,13 +19,12 @@ The image must stay bit for bit that of the differentiable torch path, which tra
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+from ..geometry.compiled import _jit  # the geometry kernels' settings (cached, no per-division checks)
 
 
 @intrinsic
