@@ -31,7 +31,7 @@ def ray_throughput(n_rays: int = 2_000_000) -> dict:
     from einet.synth.presets import get_preset
 
     city = location_city(get_preset("small"), 0, 0)
-    scene = RayScene(city, parked_cars(city, rng_for(0, 9)))
+    scene = RayScene.of_city(city, parked_cars(city, rng_for(0, 9)))
     rng = np.random.default_rng(0)
     origin = np.array([city.street_x[1] + 3.0, city.street_y[1] + 40.0, 1.8])
     dirs = rng.normal(size=(n_rays, 3))

@@ -125,3 +125,33 @@ def test_drives_stop_go_and_revisit_in_both_directions(tiny_world):
     pairs = [(i, j) for i, j in cKDTree(xy).query_pairs(9.0) if logs[i] != logs[j]]
     turn = np.array([abs((headings[i] - headings[j] + np.pi) % (2 * np.pi) - np.pi) for i, j in pairs])
     assert (turn < 0.5).sum() > 20 and (turn > np.pi - 0.5).sum() > 20
+
+
+def test_road_users_move_differ_by_log_and_keep_clear_of_the_ego_vehicle():
+    from einet.synth.plan import location_city, rng_for
+    from einet.synth.presets import get_preset
+    from einet.synth.traffic import road_users
+
+    preset = get_preset("medium")
+    city = location_city(preset, 0, 0)
+    a = road_users(city, rng_for(0, 6, 0, 0), preset.vehicles_per_km, preset.pedestrians_per_km)
+    b = road_users(city, rng_for(0, 6, 0, 1), preset.vehicles_per_km, preset.pedestrians_per_km)
+    assert 30 < len(a.velocity) and len(a.velocity) != len(b.velocity) or not np.allclose(a.phase[:5], b.phase[:5])
+    ego = np.array([city.street_x[1], city.street_y[1], 1.8])
+    now, later = a.boxes_at(0.0, ego), a.boxes_at(0.5, ego)
+    assert all(np.linalg.norm(box.center[:2] - ego[:2]) > 8 for box in now + later)
+    moved = [np.linalg.norm(x.center - y.center) for x, y in zip(now, later) if x.material == y.material]
+    assert np.median(moved) > 0.4  # half a second later: walkers ~0.7 m, vehicles 1.5-6 m
+    walkers = [box for box in now if box.material in city.pedestrian_materials]
+    assert walkers and all(abs(box.size[2] - 1.75) < 0.2 for box in walkers)
+
+
+def test_traffic_is_seen_by_the_lidar_and_leaves_the_static_world_alone(tmp_path, micro_world):
+    """The same world with traffic: scans differ (road users hit) while a world without keeps its bytes."""
+    busy = tmp_path / "busy"
+    generate(busy, "tiny", seed=3, workers=1, progress=False, vehicles_per_km=30.0, pedestrians_per_km=60.0, **MICRO)
+    quiet_reader, busy_reader = NuScenesReader(micro_world), NuScenesReader(busy)
+    changed = 0
+    for q, b in zip(quiet_reader.frames()[::15], busy_reader.frames()[::15]):
+        changed += not np.array_equal(read_lidar(quiet_reader.path(q.lidar)), read_lidar(busy_reader.path(b.lidar)))
+    assert changed >= len(quiet_reader.frames()[::15]) - 1

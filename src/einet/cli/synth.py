@@ -13,8 +13,9 @@ def register(sub) -> None:
                                    "nuScenes layout. Same preset and seed give the same bytes; an existing "
                                    "identical world in --out is reused.")
     p.add_argument("--out", required=True, help="dataroot to write")
-    p.add_argument("--preset", default="tiny", choices=["tiny", "small"],
-                   help="tiny: one location, for tests; small: four locations, the demo's data (default: tiny)")
+    p.add_argument("--preset", default="tiny", choices=["tiny", "small", "medium"],
+                   help="tiny: one location, for tests; small: four locations, the demo's data; medium: boston-seaport "
+                        "with 48 logs, 96 scenes and traffic, the learning benchmark's data (default: tiny)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--metadata-only", action="store_true", help="write the tables and maps only, no sensor files")
     p.add_argument("--scale", choices=["preset", "trainval"], default="preset",

@@ -1,7 +1,7 @@
 """A procedural city per location: street grid, blocks, buildings, poles, trees and parking spots.
 
 The layout is pure data (boxes and spheres with material ids); `mesh.py` turns it into triangles.
-Districts make each modality ambiguous somewhere (shared/DESIGN.md §3):
+Districts make each modality ambiguous somewhere:
 - `repeat`: every block has the same building geometry (and no poles or trees), but facades differ ->
   LiDAR alone is ambiguous;
 - `uniform`: one facade material for every building, geometry random -> camera alone is ambiguous;
@@ -57,6 +57,7 @@ class City:
     materials: MaterialBank = field(default_factory=MaterialBank)
     district_of_block: dict = field(default_factory=dict)
     car_materials: list[int] = field(default_factory=list)
+    pedestrian_materials: list[int] = field(default_factory=list)
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
@@ -165,3 +166,6 @@ def _street_furniture(city: City, rng: np.random.Generator) -> None:
                         spots.append(((lane, t) if axis == 0 else (t, lane)) + (heading,))
                     t += rng.uniform(9, 22)
     city.parking = np.array(spots, dtype=float).reshape(-1, 3)
+    # Clothing for the road users of traffic.py; added last and without drawing, so no other id or draw moves.
+    city.pedestrian_materials = [bank.add(Material.plain(c, intensity=0.3, kind="pedestrian")) for c in
+                                 ((0.15, 0.15, 0.2), (0.6, 0.15, 0.1), (0.25, 0.35, 0.6), (0.75, 0.7, 0.6))]

@@ -41,46 +41,64 @@ class Hits:
 
 
 class RayScene:
-    """The static city and a log's cars as one Embree scene."""
+    """Boxes, spheres and optionally the ground plane as one Embree scene: the static city with a log's parked
+    cars (`RayScene.of_city`), or the road users of one keyframe (`RayScene(boxes)`)."""
 
-    def __init__(self, city: City, cars: list[Box]):
-        tris, mats = [], []
-        for box in [*city.buildings, *city.poles, *city.trunks, *cars]:
+    def __init__(self, boxes: list[Box], spheres: list = (), ground: tuple | None = None):
+        tris, mats = [np.zeros((0, 3, 3))], [np.zeros(0, dtype=int)]
+        for box in boxes:
             m = trimesh.creation.box(extents=box.size, transform=trimesh.transformations.translation_matrix(box.center))
             tris.append(m.triangles)
             mats.append(np.full(len(m.faces), box.material))
         ball = trimesh.creation.icosphere(subdivisions=1)
-        for s in city.crowns:
+        for s in spheres:
             tris.append(ball.triangles * s.radius + s.center)
             mats.append(np.full(len(ball.faces), s.material))
-        x0, x1, y0, y1 = city.extent
-        pad = 200.0
-        ground = np.array([[[x0 - pad, y0 - pad, 0], [x1 + pad, y0 - pad, 0], [x1 + pad, y1 + pad, 0]],
-                           [[x0 - pad, y0 - pad, 0], [x1 + pad, y1 + pad, 0], [x0 - pad, y1 + pad, 0]]])
-        tris.append(ground)
-        mats.append(np.zeros(2, dtype=int))
+        if ground is not None:
+            x0, x1, y0, y1 = ground
+            pad = 200.0
+            tris.append(np.array([[[x0 - pad, y0 - pad, 0], [x1 + pad, y0 - pad, 0], [x1 + pad, y1 + pad, 0]],
+                                  [[x0 - pad, y0 - pad, 0], [x1 + pad, y1 + pad, 0], [x0 - pad, y1 + pad, 0]]]))
+            mats.append(np.zeros(2, dtype=int))
         self.triangles = np.concatenate(tris).astype(np.float32)
         self.material = np.concatenate(mats).astype(np.int32)
         n = np.cross(self.triangles[:, 1] - self.triangles[:, 0], self.triangles[:, 2] - self.triangles[:, 0])
         self.normal = n / np.linalg.norm(n, axis=1, keepdims=True)
         self._scene = rtcs.EmbreeScene()
-        self._mesh = TriangleMesh(self._scene, self.triangles)  # keep a reference: the scene does not own it
+        self._mesh = TriangleMesh(self._scene, self.triangles) if len(self.triangles) else None  # keep a reference
 
-    def cast(self, origins: np.ndarray, directions: np.ndarray, max_distance: float = np.inf) -> Hits:
-        """First hit of each ray (directions need not be unit length; distances are in metres)."""
+    @classmethod
+    def of_city(cls, city: City, cars: list[Box]) -> RayScene:
+        """The static city and a log's parked cars."""
+        return cls([*city.buildings, *city.poles, *city.trunks, *cars], city.crowns, city.extent)
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray, max_distance: float = np.inf,
+             also: RayScene | None = None) -> Hits:
+        """First hit of each ray (directions need not be unit length; distances are in metres), in this scene
+        or, where nearer, in `also` (a keyframe's road users)."""
         directions = directions / np.linalg.norm(directions, axis=-1, keepdims=True)
         origins = np.broadcast_to(origins, directions.shape)
-        res = self._scene.run(np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(directions, np.float32),
-                              output=1)
-        prim = res["primID"]
-        hit = prim >= 0
-        dist = np.where(hit, res["tfar"].astype(np.float64), np.inf)
+        prim, dist = self._first_hits(origins, directions)
+        normals, materials = self.normal, self.material
+        if also is not None and also._mesh is not None:  # its triangles numbered after this scene's
+            other, other_dist = also._first_hits(origins, directions)
+            nearer = other_dist < dist
+            prim = np.where(nearer, other + len(self.triangles), prim)
+            dist = np.where(nearer, other_dist, dist)
+            normals, materials = np.concatenate([normals, also.normal]), np.concatenate([materials, also.material])
         dist[dist > max_distance] = np.inf
         hit = np.isfinite(dist)
         safe = np.where(hit, prim, 0)
-        normal = self.normal[safe]
+        normal = normals[safe]
         # Face the normal towards the ray origin (the ground is hit from above, walls from outside).
         flip = np.einsum("ij,ij->i", normal, directions) > 0
         normal = np.where(flip[:, None], -normal, normal)
         points = origins + directions * np.where(hit, dist, 0.0)[:, None]
-        return Hits(dist, np.where(hit, self.material[safe], -1), normal, points)
+        return Hits(dist, np.where(hit, materials[safe], -1), normal, points)
+
+    def _first_hits(self, origins, directions) -> tuple[np.ndarray, np.ndarray]:
+        """Triangle id (-1: none) and distance (inf: none) of each ray's first hit."""
+        res = self._scene.run(np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(directions, np.float32),
+                              output=1)
+        prim = res["primID"]
+        return prim, np.where(prim >= 0, res["tfar"].astype(np.float64), np.inf)

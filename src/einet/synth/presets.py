@@ -22,6 +22,9 @@ class WorldPreset:
     scene_gap_seconds: float = 10.0
     keyframe_hz: float = 2.0
     version: str = "v1.0-trainval"
+    # Moving road users per km of each traffic lane and of each sidewalk (traffic.py); 0: empty streets.
+    vehicles_per_km: float = 0.0
+    pedestrians_per_km: float = 0.0
 
     def scenes_of_log(self, location_index: int, log_index: int) -> int:
         n, logs = self.scenes_per_location[location_index], self.logs_per_location[location_index]
@@ -39,6 +42,11 @@ PRESETS: dict[str, WorldPreset] = {
     "small": WorldPreset("small", LOCATIONS, (12, 12, 12, 12), (24, 24, 24, 24),
                          CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),
                          image_width=192, image_height=108),
+    # The learning benchmark's world: boston-seaport alone with nuScenes' revisit structure (v1.0-trainval has
+    # 468 boston-seaport scenes in 37 logs over about 240 days; here 96 scenes in 48 logs), and traffic.
+    "medium": WorldPreset("medium", ("boston-seaport",), (48,), (96,),
+                          CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),
+                          image_width=192, image_height=108, vehicles_per_km=8.0, pedestrians_per_km=15.0),
     # nuScenes v1.0-trainval proportions: 850 scenes in 68 logs, about 34k keyframes (metadata only).
     "trainval": WorldPreset("trainval", LOCATIONS, (37, 14, 9, 8), (468, 170, 110, 102),
                             CityConfig(blocks_x=8, blocks_y=8)),

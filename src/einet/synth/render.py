@@ -16,27 +16,41 @@ from .presets import WorldPreset
 from .records import log_keyframes, sensor_to_global
 from .rig import LidarModel, Rig
 from .simulate import render_cameras, simulate_lidar
+from .traffic import RoadUsers, road_users
 
 JPEG_QUALITY = 92
 
 
 def log_scene(city, seed: int, log: LogPlan) -> RayScene:
     """The city plus this log's parked cars, which differ from log to log."""
-    return RayScene(city, parked_cars(city, rng_for(seed, 4, log.location_index, log.log_index)))
+    return RayScene.of_city(city, parked_cars(city, rng_for(seed, 4, log.location_index, log.log_index)))
+
+
+def log_road_users(preset: WorldPreset, city, seed: int, log: LogPlan) -> RoadUsers | None:
+    """This log's moving vehicles and pedestrians (None where the preset has no traffic)."""
+    if not (preset.vehicles_per_km or preset.pedestrians_per_km):
+        return None
+    return road_users(city, rng_for(seed, 6, log.location_index, log.log_index), preset.vehicles_per_km,
+                      preset.pedestrians_per_km)
 
 
 def render_log(preset: WorldPreset, seed: int, city, log: LogPlan, dataroot, on_frame=None) -> int:
     """Write the .pcd.bin and six .jpg files of every keyframe of a log; returns the number of rays cast."""
     scene = log_scene(city, seed, log)
+    users = log_road_users(preset, city, seed, log)
     rig, lidar = Rig(preset.image_width, preset.image_height), LidarModel()
     intrinsics = [rig.camera_intrinsics(ch) for ch in CAMERAS]
     rays = 0
     for n, kf in enumerate(log_keyframes(log)):
         rng = rng_for(seed, 5, log.location_index, log.log_index, n)
-        points = simulate_lidar(scene, city, sensor_to_global(kf, LIDAR), lidar, rng)
+        lidar_pose = sensor_to_global(kf, LIDAR)
+        movers = None  # where they are at the LiDAR's time (the cameras' lie within ~25 ms of it)
+        if users is not None:
+            movers = RayScene(users.boxes_at((kf.timestamps[LIDAR] - log.start_us) / 1e6, lidar_pose[:3, 3]))
+        points = simulate_lidar(scene, city, lidar_pose, lidar, rng, movers)
         write_bytes(dataroot / kf.filenames[LIDAR], points.astype("<f4").tobytes())
         images = render_cameras(scene, city, [sensor_to_global(kf, ch) for ch in CAMERAS], intrinsics,
-                                preset.image_width, preset.image_height, log.lighting, log.day_of_year, rng)
+                                preset.image_width, preset.image_height, log.lighting, log.day_of_year, rng, movers)
         for ch, img in zip(CAMERAS, images):
             buf = io.BytesIO()
             Image.fromarray(img).save(buf, format="JPEG", quality=JPEG_QUALITY)

@@ -22,11 +22,12 @@ def lidar_directions(model: LidarModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def simulate_lidar(scene: RayScene, city: City, lidar_to_global: np.ndarray, model: LidarModel,
-                   rng: np.random.Generator) -> np.ndarray:
-    """(N, 5) float32 x, y, z, intensity, ring in the LiDAR frame, as a nuScenes `.pcd.bin` holds."""
+                   rng: np.random.Generator, movers: RayScene | None = None) -> np.ndarray:
+    """(N, 5) float32 x, y, z, intensity, ring in the LiDAR frame, as a nuScenes `.pcd.bin` holds; `movers`:
+    the keyframe's road users."""
     dirs, rings = lidar_directions(model)
     world_dirs = dirs @ lidar_to_global[:3, :3].T
-    hits = scene.cast(lidar_to_global[:3, 3], world_dirs, model.max_range)
+    hits = scene.cast(lidar_to_global[:3, 3], world_dirs, model.max_range, also=movers)
     keep = hits.hit & (rng.random(len(dirs)) >= model.dropout)
     rng_m = hits.distance[keep] + rng.normal(0, model.range_noise, int(keep.sum()))
     xyz = dirs[keep] * rng_m[:, None]
@@ -44,14 +45,15 @@ def camera_rays(intrinsics: np.ndarray, width: int, height: int) -> np.ndarray:
 
 def render_cameras(scene: RayScene, city: City, cams_to_global: list[np.ndarray], intrinsics: list[np.ndarray],
                    width: int, height: int, lighting: Lighting, day_of_year: float,
-                   rng: np.random.Generator | None) -> list[np.ndarray]:
-    """Six (H, W, 3) uint8 images, all cast in one Embree call; noise-free when rng is None."""
+                   rng: np.random.Generator | None, movers: RayScene | None = None) -> list[np.ndarray]:
+    """Six (H, W, 3) uint8 images, all cast in one Embree call; noise-free when rng is None; `movers`: the
+    keyframe's road users."""
     origins, dirs = [], []
     for pose, k in zip(cams_to_global, intrinsics):
         rays = camera_rays(k, width, height)
         dirs.append(rays @ pose[:3, :3].T)
         origins.append(np.broadcast_to(pose[:3, 3], rays.shape))
-    hits = scene.cast(np.concatenate(origins), np.concatenate(dirs))
+    hits = scene.cast(np.concatenate(origins), np.concatenate(dirs), also=movers)
     colour = camera_colour(city, hits, lighting, day_of_year)
     if rng is not None:
         colour = colour + rng.normal(0, lighting.noise, colour.shape)
