@@ -1,18 +1,15 @@
-"""Preprocessing speed: per-frame geometry, the pseudo-depth transform, and the cache end to end.
+"""Preprocessing speed: the per-frame geometry and the pseudo-depth transform, each beside a plain reference.
 
 1. Geometry of one frame at nuScenes size (about 34k points, six 1600 x 900 images; JPEG decoding
    excluded): LiDAR range image + appearance rendering + sparse depth targets at 352 x 640. Reference: the
    straightforward way (LCPR's float32 sort-and-assign range image, a devkit-style projection per camera, nearest
-   pixel colours, dense depth maps filled by sorted assignment). Target (issue 5): <= 5 ms here.
+   pixel colours, dense depth maps filled by sorted assignment).
    Timed twice: in alternation with the reference, and each call right after decoding the frame's six JPEGs
    with the reader's `read_image`, as `einet preprocess` runs it (the decoding, not timed, leaves the
    images and the geometry's own data out of the caches; the figure a user's preprocessing sees).
-2. Pseudo depth -> 352 x 1056 range image from 6 x 352 x 640 depth maps: the compiled CPU path (on a GPU,
-   torch). Reference: the same in NumPy with sort-and-assign; beside it, torch's own path on the CPU, whose
-   image the compiled one must equal bit for bit. Target: <= 15 ms on the CPU (the paper: 114.7 ms); <= 1 ms
-   on a GPU.
-3. `einet preprocess` end to end (JPEG decoding included) on the `tiny` world, one worker. Target:
-   >= 10 frames/s per core.
+2. Pseudo depth -> 352 x 1056 range image from 6 x 352 x 640 depth maps, in torch on --device. Reference:
+   the same in NumPy with sort-and-assign. The paper: 114.7 ms on an A100.
+What a user waits for, `einet preprocess` end to end, is benchmarks/preprocess_end_to_end.py.
 
     python benchmarks/preprocess_speed.py [--device cuda]
 """
@@ -184,7 +181,7 @@ def main(argv=None) -> dict:
                                                     lambda images: reference_geometry(points, images, k, lidar_to_cams),
                                                     repeat=15, setup=decoded)
 
-    from einet.preprocess import pseudo_depth_range_image
+    from einet.models.einet.pseudo_depth import pseudo_depth_range_image
 
     inputs = pseudo_inputs(args.device)
     sync = torch.cuda.synchronize if args.device.startswith("cuda") else (lambda: None)
@@ -196,43 +193,19 @@ def main(argv=None) -> dict:
 
     t_pseudo, t_pseudo_ref, pseudo, pseudo_ref = timed_pair(run_pseudo, lambda: reference_pseudo(*inputs), repeat=10)
     agree = float(np.mean(np.isclose(pseudo[0, 0].cpu().numpy(), pseudo_ref, atol=1e-3)))
-    t_pseudo_again = t_pseudo_torch = same_as_torch = None
-    if args.device == "cpu":
-        t_pseudo_again, t_pseudo_torch, pseudo_again, pseudo_torch = timed_pair(
-            run_pseudo, lambda: pseudo_depth_range_image(*inputs, compiled=False), repeat=10)
-        same_as_torch = bool(torch.equal(pseudo_again, pseudo_torch))
-
-    from einet.benchmark import SplitConfig, build
-    from einet.preprocess.cache import CacheConfig
-    from einet.preprocess.run import preprocess
-    from einet.synth import generate
-
-    with tempfile.TemporaryDirectory() as tmp:
-        world = Path(tmp) / "world"
-        generate(world, "tiny", workers=2, progress=False)
-        build(world, "v1.0-trainval", SplitConfig(locations=("boston-seaport",)), Path(tmp) / "split")
-        result = preprocess(world, "v1.0-trainval", Path(tmp) / "split", Path(tmp) / "cache", CacheConfig(),
-                            workers=1, progress=False)
-    fps = result["processed"] / result["seconds"]
     rows = [["frame geometry (34k points, 6 x 1600x900)", f"{1000 * t_ours:.1f}", f"{1000 * t_ref:.1f}",
              f"{t_ref / t_ours:.1f}x", f"range image identical: {same_range}"],
             ["the same, each right after decoding its 6 JPEGs", f"{1000 * t_decoded:.1f}",
              f"{1000 * t_decoded_ref:.1f}", f"{t_decoded_ref / t_decoded:.1f}x", "as in einet preprocess"],
             [f"pseudo depth -> range, 6 x 352 x 640, {args.device}", f"{1000 * t_pseudo:.1f}",
-             f"{1000 * t_pseudo_ref:.1f}", f"{t_pseudo_ref / t_pseudo:.1f}x", f"pixels agreeing: {100 * agree:.2f} %"],
-            *([["the same against torch's CPU path (compiled=False)", f"{1000 * t_pseudo_again:.1f}",
-                f"{1000 * t_pseudo_torch:.1f}", f"{t_pseudo_torch / t_pseudo_again:.1f}x",
-                f"image identical: {same_as_torch}"]] if t_pseudo_torch else []),
-            ["einet preprocess, tiny world, 1 worker", f"{1000 / fps:.1f}", "", "", f"{fps:.1f} frames/s"]]
+             f"{1000 * t_pseudo_ref:.1f}", f"{t_pseudo_ref / t_pseudo:.1f}x", f"pixels agreeing: {100 * agree:.2f} %"]]
     print_table(f"Preprocessing (ms per frame; torch threads {args.threads})",
                 ["step", "ours ms", "reference ms", "speed-up", "check"], rows)
     payload = {"geometry_ms": 1000 * t_ours, "geometry_reference_ms": 1000 * t_ref, "range_identical": same_range,
                "geometry_after_decoding_ms": 1000 * t_decoded,
                "geometry_after_decoding_reference_ms": 1000 * t_decoded_ref,
                "pseudo_ms": 1000 * t_pseudo, "pseudo_reference_ms": 1000 * t_pseudo_ref, "pseudo_agree": agree,
-               "pseudo_torch_ms": t_pseudo_torch and 1000 * t_pseudo_torch,
-               "pseudo_identical_to_torch": same_as_torch,
-               "device": args.device, "threads": args.threads, "preprocess_frames_per_s": fps}
+               "device": args.device, "threads": args.threads}
     path = save("preprocess_speed", payload)
     print(f"\nwritten {path}")
     return payload

@@ -11,8 +11,9 @@ from einet.cli import main
 from einet.errors import EINetError
 from einet.experiments import ExperimentConfig, run_experiments
 from einet.experiments.demo import DEMO, run_demo
+from einet.train.config import TrainConfig
 
-ONE_STEP = dict(preset="tiny", epochs=1, steps_per_epoch=1, lr=1e-4)
+ONE_STEP = dict(preset="tiny", train=TrainConfig(epochs=1, steps_per_epoch=1, lr=1e-4, validate=False))
 
 
 def test_every_table_is_written(tiny_world, tmp_path, monkeypatch):
@@ -65,10 +66,11 @@ def test_every_table_is_written(tiny_world, tmp_path, monkeypatch):
     assert run.stat().st_mtime_ns == stamp
     # Changed settings for an existing run are refused instead of silently mixing them.
     with pytest.raises(EINetError, match="trained with other settings"):
-        run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), lr=1e-3), progress=False)
+        faster = replace(cfg.train, lr=1e-3)
+        run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), train=faster), progress=False)
     with pytest.raises(EINetError, match="trained with other settings"):
-        run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), negatives="mined"),
-                        progress=False)
+        mined = replace(cfg.train, negatives="mined")
+        run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",), train=mined), progress=False)
     with pytest.raises(EINetError, match=r"unknown budget key\(s\) \['epoch'\]"):
         ExperimentConfig(budgets={"ot": {"epoch": 2}})
 
@@ -85,7 +87,7 @@ def test_paper_method_lists(tiny_world, tmp_path):
 
 @pytest.mark.slow
 def test_demo_pipeline_and_its_reuse(tmp_path, capsys):
-    cfg = replace(DEMO, steps_per_epoch=1, budgets={})
+    cfg = replace(DEMO, train=replace(DEMO.train, steps_per_epoch=1), budgets={})
     first = run_demo(tmp_path / "demo", workers=2, progress=False, cfg=cfg, world_preset="tiny")
     rows = [line.split(",")[0] for line in (tmp_path / "demo" / "report" / "table1.csv").read_text().splitlines()]
     assert rows[1:5] == ["ot", "lcpr", "einet", "einet (untrained)"]
@@ -98,5 +100,5 @@ def test_experiments_cli_help_and_bad_table(capsys):
     with pytest.raises(SystemExit):
         main(["experiments", "--help"])
     assert "Table I" in capsys.readouterr().out
-    assert main(["experiments", "--dataroot", "x", "--out", "y", "--tables", "I,V"]) == 2
+    assert main(["experiments", "--dataroot", "x", "--version", "v1.0-trainval", "--out", "y", "--tables", "I,V"]) == 2
     assert "unknown table(s) ['V']" in capsys.readouterr().err

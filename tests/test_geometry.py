@@ -102,7 +102,7 @@ def test_range_image_torch_matches_numpy_and_has_gradients():
     spec = RangeImageSpec()
     pts[:, 2000:2100] = pts[:, 1900:2000]  # exact ties: the lower index wins, on both paths
     feats = rng.uniform(0, 1, size=(2, 3000, 2))
-    ref = range_image(pts, spec, features=feats)  # NumPy: the compiled loops
+    ref = range_image(pts, spec, features=feats)  # NumPy
     np.testing.assert_array_equal(ref[1], range_image(pts[1], spec, features=feats[1]))  # the batch's 2nd scan
     t = torch.tensor(pts, requires_grad=True)
     out = range_image(t, spec, features=torch.tensor(feats))
@@ -115,56 +115,22 @@ def test_range_image_torch_matches_numpy_and_has_gradients():
     assert moved == winners  # exactly one point per filled pixel receives gradient
 
 
-def test_one_scan_pixels_are_numpys_also_at_pixel_edges():
-    """One NumPy scan takes polynomial atan2 and asin and redoes the points near a pixel edge with NumPy's:
-    its pixels must be the array-API path's (NumPy's) exactly, also at edges where libraries disagree (torch's
-    float32 pixels differ there)."""
-    from einet.geometry.projection import _pixels_of_one_scan
+@pytest.mark.parametrize("lib", ["numpy", "torch"])
+def test_nearest_per_pixel_equals_a_sort_and_first_on_random_bins(lib):
+    """Two scatter-mins against the plain reference: sort by (bin, depth, index), take each bin's first."""
+    from einet.geometry import nearest_per_pixel
 
-    rng = np.random.default_rng(3)
-    spec = RangeImageSpec()
-    n = 100_000
-    fov_down, fov = math.radians(30), math.radians(40)
-    # Directions within a few units in the last place of a column edge, or of a row edge, or neither.
-    yaw = (rng.integers(0, spec.width + 1, n) * 2 / spec.width - 1) * math.pi + rng.normal(0, 3e-7, n)
-    pitch = (1 - rng.integers(0, spec.height + 1, n) / spec.height) * fov - fov_down + rng.normal(0, 3e-7, n)
-    yaw[n // 3:] = rng.uniform(-math.pi, math.pi, n - n // 3)
-    pitch[: n // 3] = rng.uniform(-fov_down, fov - fov_down, n // 3)
-    r = rng.uniform(0.5, 90, n)
-    # yaw = -atan2(y', x') in the frame turned by -90 degrees, where x' = y and y' = -x
-    points = np.stack([r * np.cos(pitch) * np.sin(yaw), r * np.cos(pitch) * np.cos(yaw), r * np.sin(pitch)], 1)
-    points[:100] = 0.0  # the origin and the axes, where the sign of a zero decides atan2
-    points[100:200, 0] = 0.0
-    points[200:300, 1] = -0.0
-    points = points.astype(np.float32)
-    valid = rng.uniform(size=n) > 0.1
-
-    pixel, ranges = _pixels_of_one_scan(points, spec, valid)
-    rows, cols, want_ranges, ok = spherical_project(points, spec)
-    want = np.where(ok & valid, rows * spec.width + cols, spec.height * spec.width)
-    np.testing.assert_array_equal(pixel, want)
-    np.testing.assert_array_equal(ranges, want_ranges)
-    t_rows, t_cols, _, _ = spherical_project(torch.from_numpy(points), spec)
-    assert ((t_rows.numpy() != rows) | (t_cols.numpy() != cols)).sum() > 50  # torch alone would move these
-    for yaw_offset in (0, 90, 180):  # the other quarter turns, in float64
-        other = RangeImageSpec(yaw_offset_deg=yaw_offset, max_range=79.9)
-        rows, cols, _, ok = spherical_project(points.astype(np.float64), other)
-        pixel, _ = _pixels_of_one_scan(points.astype(np.float64), other)
-        np.testing.assert_array_equal(pixel, np.where(ok, rows * other.width + cols, other.height * other.width))
-
-
-def test_approximate_angles_stay_far_inside_the_slack():
-    """The polynomial atan2 and asin behind one scan's pixels are within 1e-8 rad of NumPy's float64 ones:
-    far inside the 1e-7 (float64) and 1.5e-5 rad (float32) slack within which a pixel is redone exactly."""
-    from einet.geometry.compiled import approximate_angles
-    from einet.geometry.projection import _ATAN_COEFFICIENTS
-
-    rng = np.random.default_rng(5)
-    x, y = rng.normal(size=(2, 1_000_000)) * np.exp(rng.uniform(-10, 5, (2, 1_000_000)))
-    sine = np.concatenate([rng.uniform(-1, 1, 999_996), [-1.0, 1.0, 0.0, -0.0]])
-    atan, pitch = approximate_angles(x, y, sine, _ATAN_COEFFICIENTS)
-    assert np.abs(atan - np.arctan2(y, x)).max() < 1e-8
-    assert np.abs(pitch - np.arcsin(sine)).max() < 1e-8
+    rng = np.random.default_rng(7)
+    for n, bins in ((0, 5), (1, 1), (5000, 300), (20000, 20000)):
+        pixel = rng.integers(0, bins, n)
+        depth = rng.choice(np.linspace(0, 10, 50), n).astype(np.float32)  # many exact ties
+        order = np.lexsort((np.arange(n), depth, pixel))
+        first = np.r_[True, pixel[order][1:] != pixel[order][:-1]] if n else np.zeros(0, bool)
+        want = np.full(bins, -1)
+        want[pixel[order][first]] = order[first]
+        got = (nearest_per_pixel(pixel, depth, bins) if lib == "numpy" else
+               nearest_per_pixel(torch.from_numpy(pixel), torch.from_numpy(depth), bins).numpy())
+        np.testing.assert_array_equal(got, want)
 
 
 def test_nearest_per_pixel_refuses_bins_outside_the_image():
@@ -173,3 +139,18 @@ def test_nearest_per_pixel_refuses_bins_outside_the_image():
     assert nearest_per_pixel(np.array([2, 0, 2]), np.array([5.0, 1.0, 3.0]), 4).tolist() == [1, -1, 2, -1]
     with pytest.raises(ValueError, match=r"\[0, 4\)"):
         nearest_per_pixel(np.array([0, 4]), np.array([1.0, 1.0]), 4)
+    with pytest.raises(ValueError, match=r"\[0, 4\)"):  # NumPy would wrap a negative bin
+        nearest_per_pixel(np.array([-1]), np.array([1.0]), 4)
+
+
+def test_back_project_inverts_pinhole_project():
+    from einet.geometry import back_project
+
+    k = torch.tensor([[50.0, 0, 32], [0, 60, 18], [0, 0, 1]], dtype=torch.float64)
+    depth = torch.rand(2, 36, 64, dtype=torch.float64) * 20 + 1
+    points = back_project(depth, k)
+    assert points.shape == (2, 36 * 64, 3)
+    uv, z = pinhole_project(points, k)
+    v, u = torch.meshgrid(torch.arange(36) + 0.5, torch.arange(64) + 0.5, indexing="ij")
+    torch.testing.assert_close(uv[1], torch.stack([u, v], -1).reshape(-1, 2).double())
+    torch.testing.assert_close(z, depth.reshape(2, -1))

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from einet.data import frame_batch
+from einet.errors import EINetError
 from einet.models import create_model, list_models
 from einet.nuscenes import NuScenesReader
 
@@ -79,5 +80,5 @@ def test_colour_layout_is_the_same_for_a_street_driven_the_other_way(batch):
 
 
 def test_unknown_model_is_named():
-    with pytest.raises(KeyError, match="unknown model 'nope'"):
+    with pytest.raises(EINetError, match="unknown model 'nope'; registered: "):
         create_model("nope")

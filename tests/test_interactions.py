@@ -6,15 +6,21 @@ import numpy as np
 import pytest
 import torch
 
-from einet.geometry import invert_transform, make_transform, range_image
-from einet.geometry.projection import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC, RangeImageSpec
+from einet.geometry import (
+    LIDAR_RANGE_SPEC,
+    PSEUDO_RANGE_SPEC,
+    RangeImageSpec,
+    invert_transform,
+    make_transform,
+    range_image,
+    transform_points,
+)
+from einet.models.einet.pseudo_depth import pseudo_depth_range_image
 from einet.preprocess import (
     lidar_range_image,
-    pseudo_depth_range_image,
     remove_close,
     render_appearance,
     rendered_range_image,
-    reproject_range_image,
     sparse_depth,
 )
 
@@ -39,25 +45,30 @@ def test_sparse_depth_by_hand():
     assert (depth > 0).sum() == 2
 
 
-def test_nearest_of_each_pixel_equals_numpys_sort_and_first():
-    """The linear-time grouping of (pixel, depth) keys gives what np.sort and taking each pixel's first key
-    give, with rows of a few keys, a crowded row (a wall filling the view), empty rows and ties."""
-    from einet.geometry.compiled import nearest_of_each_pixel
+def test_sparse_depth_targets_equal_a_sort_and_first_per_pixel():
+    """The nearest depth per hit pixel equals what np.lexsort and taking each pixel's first entry give,
+    with pixels hit many times (a wall filling the view), at the same depth or another."""
+    from einet.preprocess.cameras import CameraProjection
+    from einet.preprocess.depth import sparse_depth_targets
 
     rng = np.random.default_rng(0)
-    width, rows = 640, 6 * 352
-    pixel = rng.integers(0, rows * width, 30000, dtype=np.uint64)
-    pixel[:2000] = rng.integers(5 * width, 6 * width, 2000)  # one row with 2000 keys
-    pixel[2000:2100] = pixel[2100:2200]  # pixels hit twice, at the same or another depth
-    depth = rng.uniform(0.1, 80, 30000).astype(np.float32)
+    h, w, m = 35, 64, 30000
+    camera = np.sort(rng.integers(0, 6, m))
+    u, v = rng.uniform(0, w, m).astype(np.float32), rng.uniform(0, h, m).astype(np.float32)
+    u[:2000], v[:2000] = rng.uniform(10, 12, 2000), rng.uniform(5, 6, 2000)  # one crowded patch
+    depth = rng.uniform(0.05, 80, m).astype(np.float32)
     depth[2000:2050] = depth[2100:2150]
-    keys = (pixel << np.uint64(32)) | depth.view(np.uint32).astype(np.uint64)
-    ordered = np.sort(keys)
-    first = np.r_[True, (ordered[1:] >> np.uint64(32)) != (ordered[:-1] >> np.uint64(32))]
-    pixels, depths = nearest_of_each_pixel(keys, width, rows)
-    np.testing.assert_array_equal(pixels, (ordered[first] >> np.uint64(32)).astype(np.int64))
-    np.testing.assert_array_equal(depths, (ordered[first] & np.uint64(0xFFFFFFFF)).astype(np.uint32).view(np.float32))
-    assert len(pixels) < 29000 and [len(a) for a in nearest_of_each_pixel(keys[:0], width, 0)] == [0, 0]
+    u[2000:2050], v[2000:2050], camera[2000:2050] = u[2100:2150], v[2100:2150], camera[2100:2150]
+    pixels, values = sparse_depth_targets(CameraProjection(camera, np.arange(m), u, v, depth), h, w)
+    ok = depth > 0.1
+    flat = (camera * h + np.floor(v).astype(int)) * w + np.floor(u).astype(int)
+    order = np.lexsort((depth[ok], flat[ok]))
+    sorted_pixels = flat[ok][order]
+    first = np.r_[True, sorted_pixels[1:] != sorted_pixels[:-1]]
+    np.testing.assert_array_equal(pixels, sorted_pixels[first])
+    np.testing.assert_array_equal(values, depth[ok][order][first])
+    empty = sparse_depth_targets(CameraProjection(camera[:0], camera[:0], u[:0], v[:0], depth[:0]), h, w)
+    assert [len(a) for a in empty] == [0, 0]
 
 
 def test_appearance_takes_the_camera_nearest_the_centre():
@@ -124,14 +135,11 @@ def test_bilinear_sampling_by_hand():
     stack = np.stack([np.repeat(ramp, 3, axis=2), np.repeat(ramp + 100, 3, axis=2)])
     u = np.array([0.5, 1.0, 4.5, 9.0, 2.5])  # a pixel centre, between two columns, the right edge, beyond it
     v = np.array([0.5, 0.5, 3.5, 0.5, 2.0])
-    out = bilinear(stack, u, v, np.array([0, 0, 0, 0, h * w]))
+    out = bilinear(stack, np.array([0, 0, 0, 0, 1]), u, v)
     # value = 10 * (u - 0.5) + (v - 0.5), clamped to the image; the last sample reads the second image.
     assert np.allclose(out[:, 0], [0, 5, 43, 40, 121.5]) and np.allclose(out[:, 0], out[:, 2])
-    into = np.zeros((7, 3), np.float32)  # straight into given rows, scaled
-    bilinear(stack, u, v, np.array([0, 0, 0, 0, h * w]), rows=np.array([6, 0, 1, 2, 3]), out=into, scale=0.5)
-    assert np.allclose(into[[6, 0, 1, 2, 3], 0], out[:, 0] / 2) and (into[4:6] == 0).all()
-    with pytest.raises(ValueError, match="image offsets"):  # an offset past the last image
-        bilinear(stack, u[:1], v[:1], 2 * h * w)
+    with pytest.raises(ValueError, match="image indices"):  # past the last image
+        bilinear(stack, np.array([2]), u[:1], v[:1])
 
 
 def test_pseudo_depth_range_image_by_hand_and_gradients():
@@ -170,12 +178,12 @@ def test_pseudo_depth_batches_cameras_and_masks():
     assert torch.equal(one[0], full[1])
 
 
-def test_pseudo_depth_fast_path_equals_the_differentiable_one_and_the_generic_projection():
-    """Inference (int32 scatter, compiled on the CPU or in torch as on a GPU) and training (one float scatter
-    with gradients) give the same image, and agree with `range_image` of the back-projected points."""
-    b, c, h, w = 2, 3, 200, 90  # rows of 90: a ragged tail for the compiled and torch vector loops
+def test_pseudo_depth_equals_the_generic_projection_and_sends_gradient_to_winners():
+    """The transform equals `range_image` of the points back-projected the slow way (pixel by pixel through
+    K^-1), and exactly one depth per filled pixel receives gradient."""
+    b, c, h, w = 2, 3, 200, 90
     gen = torch.Generator().manual_seed(1)
-    depth = torch.rand(b, c, h, w, generator=gen) * 90 + 0.5  # some beyond the 80 m range
+    depth = (torch.rand(b, c, h, w, generator=gen, dtype=torch.float64) * 90 + 0.5).requires_grad_(True)
     yaw = torch.tensor([0.0, 2.0, 4.0])
     cam_to_lidar = torch.eye(4).repeat(b, c, 1, 1)
     cam_to_lidar[:, :, 0, 0], cam_to_lidar[:, :, 0, 2] = torch.cos(yaw), torch.sin(yaw)
@@ -184,34 +192,30 @@ def test_pseudo_depth_fast_path_equals_the_differentiable_one_and_the_generic_pr
     cam_to_lidar[:, :, :3, 3] = torch.tensor([0.4, 1.1, -0.2])
     k = torch.tensor([[60.0, 0, 45], [0, 60, 100], [0, 0, 1]]).repeat(b, c, 1, 1)
     valid = torch.rand(b, c, h, w, generator=gen) > 0.2
-    fast = pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, compiled=True)
-    trained = pseudo_depth_range_image(depth.clone().requires_grad_(True), k, cam_to_lidar, valid=valid)
-    assert torch.equal(fast, trained.detach())
-    assert torch.equal(fast, pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid, compiled=False))
-    assert torch.equal(fast, pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid))
-    # The generic projection of the same points (built the slow way, pixel by pixel through K^-1).
+    image = pseudo_depth_range_image(depth, k, cam_to_lidar, valid=valid)
     v, u = torch.meshgrid(torch.arange(h) + 0.5, torch.arange(w) + 0.5, indexing="ij")
     pix = torch.stack([u, v, torch.ones_like(u)], -1).reshape(-1, 3).double()
-    cams = (torch.linalg.inv(k.double())[:, :, None] @ pix[..., None])[..., 0] * depth.double().reshape(b, c, -1, 1)
+    cams = (torch.linalg.inv(k.double())[:, :, None] @ pix[..., None])[..., 0] * depth.detach().reshape(b, c, -1, 1)
     pts = cams @ cam_to_lidar[..., :3, :3].double().transpose(-1, -2) + cam_to_lidar[:, :, None, :3, 3].double()
     generic = range_image(pts.reshape(b, -1, 3), PSEUDO_RANGE_SPEC, valid=valid.reshape(b, -1))
-    same_pixel = (fast > 0) == (generic > 0)
-    assert same_pixel.float().mean() > 0.999
-    both = (fast > 0) & (generic > 0)
-    assert torch.allclose(fast[both].double(), generic[both], atol=1e-3)
-    assert (fast > 80).sum() == 0 and (fast > 0).sum() > 10000
+    assert ((image > 0) == (generic > 0)).float().mean() > 0.9999
+    both = (image > 0) & (generic > 0)
+    assert torch.allclose(image[both], generic[both], atol=1e-9)
+    assert (image > 80).sum() == 0 and (image > 0).sum() > 10000
+    image.clamp(min=0).sum().backward()
+    assert int((depth.grad != 0).sum()) == int((image > 0).sum())
 
 
 def test_reprojection_identity_and_pose_gradient():
     rng = np.random.default_rng(0)
     pts = torch.tensor(rng.uniform(-30, 30, (1, 2000, 3)))
     pts[..., 2] *= 0.1
-    same = reproject_range_image(pts, torch.eye(4, dtype=torch.float64)[None])
+    same = range_image(transform_points(torch.eye(4, dtype=torch.float64)[None], pts), LIDAR_RANGE_SPEC)
     assert torch.equal(same, range_image(pts, LIDAR_RANGE_SPEC))
     shift = torch.zeros(3, dtype=torch.float64, requires_grad=True)
     pose = torch.eye(4, dtype=torch.float64)[None].clone()
     pose = pose + torch.nn.functional.pad(shift.view(1, 3, 1), (3, 0, 0, 1))
-    out = reproject_range_image(pts, pose, RangeImageSpec())
+    out = range_image(transform_points(pose, pts), RangeImageSpec())
     out.clamp(min=0).sum().backward()
     assert shift.grad.abs().sum() > 0
 

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from einet.cli import main
-from einet.models import create_model, has_presets, list_models
+from einet.models import create_model, has_presets, list_models, model_class
 from einet.models.layers.netvlad import NetVLAD
 from einet.models.losses import pairwise_margin_loss, split_tuples, triplet_margin_loss
 from einet.models.summary import example_batch
@@ -24,11 +24,16 @@ def tiny(name):
 
 def test_registry_holds_the_paper_methods():
     assert set(BASELINES + ["einet", "einet_rl", "einet_rc"]) <= set(list_models())
+    assert {"einet", "einet_rl", "einet_rc", "lcpr"} <= set(CPU_PRESETS)  # the learning benchmark's models
 
 
-@pytest.mark.parametrize("name", list_models())
-def test_forward_backward_shape_and_norm(name):
-    model = tiny(name)
+CPU_PRESETS = [name for name in list_models() if "cpu" in model_class(name).presets]
+
+
+@pytest.mark.parametrize("name,preset", [(name, "tiny") for name in list_models()] + [(n, "cpu") for n in CPU_PRESETS])
+def test_forward_backward_shape_and_norm(name, preset):
+    torch.manual_seed(0)
+    model = create_model(name, preset=preset) if has_presets(name) else create_model(name)
     batch = example_batch(model, 7)
     out = model(batch)
     d = out["descriptor"]

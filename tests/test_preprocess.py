@@ -90,7 +90,7 @@ def test_split_of_other_data_is_refused(micro_world, tables_world, split, tmp_pa
     with pytest.raises(EINetError, match="other data"):
         preprocess(tables_world, "v1.0-trainval", split, tmp_path / "c", SMALL, progress=False)
     preprocess(micro_world, "v1.0-trainval", split, tmp_path / "c", SMALL, progress=False)
-    with pytest.raises(EINetError, match="other data or settings"):
+    with pytest.raises(EINetError, match="holds a cache of other (data|settings)"):
         preprocess(micro_world, "v1.0-trainval", split, tmp_path / "c", CacheConfig(), progress=False)
 
 

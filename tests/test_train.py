@@ -39,7 +39,7 @@ def test_foreign_and_damaged_checkpoints_are_refused(inputs, tmp_path):
         _run(inputs, tmp_path / "r", 2)
     world, split, cache = inputs
     other = TrainConfig(model="einet_rc", preset="tiny", epochs=2, steps_per_epoch=1, validate=False)
-    with pytest.raises(EINetError, match="checkpoint of model 'einet'.*'einet_rc'"):
+    with pytest.raises(EINetError, match="trained with other settings \\(model: 'einet' -> 'einet_rc'"):
         train(world, "v1.0-trainval", split, cache, tmp_path / "r", other, resume=True, progress=False, **SMALLER)
     weights = tmp_path / "r" / "checkpoints" / "epoch_001.safetensors"
     weights.write_bytes(weights.read_bytes()[:1000])
@@ -121,6 +121,13 @@ def test_checkpoint_of_another_preset_is_refused(inputs, tmp_path):
     cfg = TrainConfig(model="ot", preset="tiny", epochs=1, steps_per_epoch=1, validate=False)
     train(world, "v1.0-trainval", split, cache, tmp_path / "run", cfg, progress=False)
     paper = TrainConfig(model="ot", preset="paper", epochs=2, steps_per_epoch=1, validate=False)
-    with pytest.raises(EINetError, match="checkpoint of preset 'tiny', but this run uses 'paper'"):
+    with pytest.raises(EINetError, match="trained with other settings \\(preset: 'tiny' -> 'paper'\\)"):
         train(world, "v1.0-trainval", split, cache, tmp_path / "run", paper, resume=True, progress=False)
+    # The checkpoint itself names its model and preset too, for whoever loads it (einet evaluate).
+    from einet.models import create_model
+    from einet.train.checkpoint import load_checkpoint
+
+    with pytest.raises(EINetError, match="checkpoint of preset 'tiny', but this run uses 'paper'"):
+        load_checkpoint(tmp_path / "run", 1, create_model("ot", preset="paper"),
+                        expect={"model": "ot", "preset": "paper"})
 

@@ -2,23 +2,17 @@
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
 
-from ..nuscenes import NuScenesReader
+from ..nuscenes import NuScenesReader, dataset_fingerprint
 from .config import SplitConfig
 from .files import FORMAT, write_split
 from .frames import location_frames
 from .self_supervised import build_self_supervised, new_scenes
 from .split import LocationSplit
 from .supervised import build_supervised
-
-
-def dataset_fingerprint(reader: NuScenesReader) -> str:
-    """Identifies the keyframes a split was built from (to refuse mixing splits and caches of other data)."""
-    return hashlib.sha256("\n".join(reader.sample_tokens).encode()).hexdigest()[:16]
 
 
 def build_splits(reader: NuScenesReader, cfg: SplitConfig) -> list[LocationSplit]:

@@ -60,6 +60,9 @@ class SplitConfig:
         missing = [loc for loc in self.locations if loc not in self.date_thresholds]
         if missing:
             bad("date_thresholds", f"has no threshold for {missing}")
+        negative = {loc: days for loc, days in self.date_thresholds.items() if not days >= 0}
+        if negative or not self.ss_date_threshold >= 0:
+            bad("date_thresholds", f"must be days >= 0, got {negative or self.ss_date_threshold}")
 
     def to_dict(self) -> dict:
         d = asdict(self)

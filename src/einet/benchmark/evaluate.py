@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -12,23 +13,38 @@ from .metrics import DEFAULT_NS, evaluate_descriptors
 
 
 def load_descriptors(path: str | Path) -> dict[str, np.ndarray]:
-    """An .npz with `tokens` (N sample tokens) and `descriptors` (N x D); no pickle is ever loaded."""
+    """An .npz with `tokens` (N sample tokens) and `descriptors` (N x D real numbers); no pickle is ever
+    loaded. EINetError naming the file and what is wrong with it otherwise."""
     path = Path(path)
+    if path.is_dir():
+        raise EINetError(f"{path}: a folder, not an .npz of tokens and descriptors")
     try:
-        with np.load(path, allow_pickle=False) as data:
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise EINetError(f"{path}: a single array (.npy), not an .npz of 'tokens' and 'descriptors'")
+        with data:
             tokens, vectors = data["tokens"], data["descriptors"]
     except FileNotFoundError:
         raise EINetError(f"{path}: descriptor file not found") from None
     except KeyError as err:
         raise EINetError(f"{path}: missing array {err}; expected 'tokens' and 'descriptors'") from None
-    except ValueError as err:
-        raise EINetError(f"{path}: not a plain .npz of tokens and descriptors ({err})") from None
-    if vectors.ndim != 2 or len(vectors) != len(tokens):
-        raise EINetError(f"{path}: 'descriptors' must be (N, D) with N = len(tokens); got {vectors.shape} "
-                         f"for {len(tokens)} tokens")
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
+        raise EINetError(f"{path}: not a complete, plain .npz of tokens and descriptors ({err})") from None
+    if tokens.ndim != 1 or tokens.dtype.kind not in "US":
+        raise EINetError(f"{path}: 'tokens' must be a 1-D array of strings, got {tokens.dtype} {tokens.shape}")
+    if vectors.dtype.kind not in "fiu":
+        raise EINetError(f"{path}: 'descriptors' must hold real numbers, got dtype {vectors.dtype}")
+    if vectors.ndim != 2 or len(vectors) != len(tokens) or vectors.shape[1] == 0:
+        raise EINetError(f"{path}: 'descriptors' must be (N, D) with N = len(tokens) and D >= 1; got "
+                         f"{vectors.shape} for {len(tokens)} tokens")
+    names, counts = np.unique(tokens, return_counts=True)
+    if (counts > 1).any():
+        raise EINetError(f"{path}: token {str(names[np.argmax(counts > 1)])!r} appears {counts.max()} times")
+    with np.errstate(over="ignore"):
+        vectors = vectors.astype(np.float32)  # what retrieval uses: values beyond float32 become inf, refused
     if not np.isfinite(vectors).all():
         bad = int(np.argmax(~np.isfinite(vectors).all(1)))
-        raise EINetError(f"{path}: descriptor of token {str(tokens[bad])!r} is not finite")
+        raise EINetError(f"{path}: descriptor of token {str(tokens[bad])!r} is not finite in float32")
     return {str(t): v for t, v in zip(tokens, vectors)}
 
 

@@ -17,7 +17,7 @@ import msgspec
 import numpy as np
 
 from ..errors import EINetError
-from ..io import write_json
+from ..io import read_json, write_json
 from ..nuscenes.schema import LOCATION_ABBR
 from .split import LocationSplit, QuerySet
 
@@ -90,7 +90,7 @@ def load_manifest(split_dir: str | Path) -> dict:
     path = Path(split_dir) / "manifest.json"
     if not path.is_file():
         raise EINetError(f"{path}: not a NUSC-PR split (no manifest.json); build one with `einet benchmark build`")
-    manifest = msgspec.json.decode(path.read_bytes())
+    manifest = read_json(path, "split manifest", "build the split again with `einet benchmark build`")
     if manifest.get("format") != FORMAT:
         raise EINetError(f"{path}: format {manifest.get('format')!r} is not {FORMAT!r}; rebuild the split "
                          "with `einet benchmark build`")

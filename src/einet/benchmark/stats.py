@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..report.figures import pyplot, save_figure
+from ..io.figures import pyplot, save_figure
 from .files import load_manifest, load_set
 
 COLUMNS = ("frames", "database", "train", "val", "test", "test_without_ground_truth")

@@ -1,4 +1,4 @@
-"""The `einet` command: one subcommand per pipeline step (shared/DESIGN.md §1)."""
+"""The `einet` command: one subcommand per pipeline step (docs/architecture.md)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import sys
 from .. import __version__
 from ..errors import EINetError
 from . import benchmark, demo, evaluate, experiments, info, model, preprocess, show, synth, train
+from .common import infer_version
 
 # Each module exposes `register(subparsers)`, which adds its subcommand and sets `func`.
 COMMANDS = (demo, synth, info, show, benchmark, preprocess, model, train, evaluate, experiments)
@@ -33,6 +34,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
+        if getattr(args, "dataroot", None) is not None and getattr(args, "version", "") is None:
+            args.version = infer_version(args.dataroot)
         return args.func(args) or 0
     except EINetError as err:
         print(f"einet {args.command}: error: {err}", file=sys.stderr)

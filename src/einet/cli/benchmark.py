@@ -4,8 +4,30 @@ from __future__ import annotations
 
 import json
 
-from ..nuscenes.schema import LOCATIONS
+from ..benchmark.config import PROTOCOLS, SCHEMES, SplitConfig
+from ..nuscenes.schema import LOCATION_ABBR, LOCATIONS
 from .common import add_dataroot_args
+from .options import add_config_options, comma_list, config_from_args
+
+# SplitConfig's fields as options (types and defaults come from the dataclass).
+SPLIT_HELP = {
+    "scheme": "supervised (paper Alg. 1) or self-supervised (Alg. 2)",
+    "protocol": "paper: as the released scripts (database from all dates); strict: database only from before "
+                "the date threshold, so no test query is matched by its own drive",
+    "locations": "nuScenes locations to build",
+    "seed": "random seed of the positive and negative draws (the released scripts' random.seed(1))",
+    "distance_interval": "database spacing, m",
+    "positive_distance": "ground-truth and positive radius, m",
+    "negative_distance": "negatives beyond this distance, m",
+    "n_positives": "positives per training query",
+    "n_negatives": "negatives per training query",
+    "sigma_neg": "self-supervised: keyframes between the positives and the negatives",
+    "val_ratio": "share of the queries after the date threshold that validate (the rest test)",
+    "ss_split": "self-supervised test scenes: by date (the paper's text) or a seeded 150/850 draw (released default)",
+    "ss_date_threshold": "self-supervised: the date threshold in days",
+}
+SPLIT_CHOICES = {"scheme": SCHEMES, "protocol": PROTOCOLS, "ss_split": ("date", "random")}
+SPLIT_NAMES = {"n_positives": "positives", "n_negatives": "negatives"}
 
 
 def register(sub) -> None:
@@ -17,31 +39,17 @@ def register(sub) -> None:
                         description="Build a NUSC-PR split and write it as JSON with a manifest of every "
                                     "parameter, the counts and a content hash. Defaults are the paper's.")
     add_dataroot_args(b)
-    b.add_argument("--scheme", choices=["supervised", "self-supervised"], default="supervised")
-    b.add_argument("--protocol", choices=["paper", "strict"], default="paper",
-                   help="paper: as the released scripts (database from all dates); strict: database only "
-                        "from before the date threshold, so no test query is matched by its own drive")
-    b.add_argument("--locations", nargs="+", default=list(LOCATIONS), choices=list(LOCATIONS), metavar="LOC")
-    b.add_argument("--seed", type=int, default=1)
-    b.add_argument("--distance-interval", type=float, default=1.0, help="database spacing, m (default: 1)")
-    b.add_argument("--positive-distance", type=float, default=9.0, help="ground truth radius, m (default: 9)")
-    b.add_argument("--negative-distance", type=float, default=18.0, help="negatives beyond, m (default: 18)")
-    b.add_argument("--positives", type=int, default=2, help="positives per training query (default: 2)")
-    b.add_argument("--negatives", type=int, default=4, help="negatives per training query (default: 4)")
-    b.add_argument("--sigma-neg", type=int, default=6, help="self-supervised negative gap, keyframes (default: 6)")
-    b.add_argument("--date-threshold", action="append", default=[], metavar="LOC=DAYS",
-                   help="per-location date threshold (defaults: bs 105, son 50, sq 105, shv 50 days)")
-    b.add_argument("--val-ratio", type=float, default=0.25)
-    b.add_argument("--ss-split", choices=["date", "random"], default="date",
-                   help="self-supervised test scenes: by date (paper) or a seeded 150/850 draw (released default)")
-    b.add_argument("--ss-date-threshold", type=float, default=105.0)
+    add_config_options(b, SplitConfig, SPLIT_HELP, choices=SPLIT_CHOICES, names=SPLIT_NAMES)
+    b.add_argument("--date-threshold", type=comma_list(), default=(), metavar="LOC=DAYS,...",
+                   help="date thresholds per location, by name or abbreviation (bs, son, sq, shv); the others "
+                        "keep theirs (defaults: bs 105, son 50, sq 105, shv 50 days)")
     b.add_argument("--out", required=True, help="folder to write the split to")
     b.set_defaults(func=run_build)
 
     s = cmds.add_parser("stats", help="counts per location and set, and a PNG map of one location",
                         description="Print the counts table of a split; with --png, draw one location's "
                                     "database and queries.")
-    s.add_argument("--split", required=True)
+    s.add_argument("--split", required=True, help="NUSC-PR split folder")
     s.add_argument("--png", help="PNG to write (a map of --location)")
     s.add_argument("--location", default=None, choices=list(LOCATIONS), help="default: the split's first")
     s.set_defaults(func=run_stats)
@@ -49,35 +57,32 @@ def register(sub) -> None:
     e = cmds.add_parser("evaluate", help="AR@N and F1max of any descriptors (.npz of tokens -> vectors)",
                         description="Evaluate descriptors of any method on a split. The .npz holds 'tokens' "
                                     "(sample tokens) and 'descriptors' (N x D); exact L2 retrieval (faiss).")
-    e.add_argument("--split", required=True)
-    e.add_argument("--descriptors", required=True)
-    e.add_argument("--set", default="test", choices=["test", "val"], dest="query_set")
-    e.add_argument("--n", type=int, nargs="+", default=[1, 5, 10, 20], help="the N of AR@N (default: 1 5 10 20)")
+    e.add_argument("--split", required=True, help="NUSC-PR split folder")
+    e.add_argument("--descriptors", required=True, help=".npz with 'tokens' (N,) and 'descriptors' (N, D)")
+    e.add_argument("--set", default="test", choices=["test", "val"], dest="query_set", help="query set (default: test)")
+    e.add_argument("--n", type=comma_list(int), default=(1, 5, 10, 20), metavar="N,...",
+                   help="the N of AR@N (comma-separated; default: 1,5,10,20)")
     e.add_argument("--out", help="write the result as JSON here (Markdown goes to stdout)")
     e.set_defaults(func=run_evaluate)
 
 
 def run_build(args) -> int:
-    from ..benchmark import SplitConfig, build
+    from ..benchmark import build
     from ..errors import EINetError
 
     thresholds = SplitConfig().date_thresholds
-    abbr = {"bs": "boston-seaport", "son": "singapore-onenorth", "sq": "singapore-queenstown",
-            "shv": "singapore-hollandvillage"}
+    by_abbr = {abbr: loc for loc, abbr in LOCATION_ABBR.items()}
     for item in args.date_threshold:
         loc, _, days = item.partition("=")
-        loc = abbr.get(loc, loc)
+        loc = by_abbr.get(loc, loc)
+        if loc not in LOCATIONS:
+            raise EINetError(f"--date-threshold {item!r}: unknown location {loc!r}; choose from "
+                             f"{', '.join(LOCATIONS)} or {', '.join(by_abbr)}")
         try:
             thresholds[loc] = float(days)
         except ValueError:
             raise EINetError(f"--date-threshold {item!r}: expected LOC=DAYS, e.g. bs=105") from None
-        if loc not in LOCATIONS:
-            raise EINetError(f"--date-threshold {item!r}: unknown location {loc!r}")
-    cfg = SplitConfig(scheme=args.scheme, protocol=args.protocol, locations=tuple(args.locations), seed=args.seed,
-                      distance_interval=args.distance_interval, positive_distance=args.positive_distance,
-                      negative_distance=args.negative_distance, n_positives=args.positives,
-                      n_negatives=args.negatives, sigma_neg=args.sigma_neg, date_thresholds=thresholds,
-                      val_ratio=args.val_ratio, ss_split=args.ss_split, ss_date_threshold=args.ss_date_threshold)
+    cfg = config_from_args(SplitConfig, args, SPLIT_HELP, date_thresholds=thresholds)
     manifest = build(args.dataroot, args.version, cfg, args.out)
     from ..benchmark.stats import counts_table
 

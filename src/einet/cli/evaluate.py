@@ -12,8 +12,9 @@ def register(sub) -> None:
                                    "of retrievals to RUN/eval-<set>/ (or --out).")
     add_dataroot_args(p)
     p.add_argument("--run", required=True, help="run folder written by einet train")
-    p.add_argument("--split", required=True)
-    p.add_argument("--set", default="test", choices=["test", "val"], dest="query_set")
+    p.add_argument("--split", required=True, help="NUSC-PR split folder (the run's own, or another one)")
+    p.add_argument("--set", default="test", choices=["test", "val"], dest="query_set",
+                   help="query set (default: test)")
     p.add_argument("--epoch", type=int, default=None, help="checkpoint epoch (default: the latest)")
     p.add_argument("--out", default=None, help="output folder (default RUN/eval-<set>; give one per epoch to "
                    "keep the scores of several)")

@@ -3,9 +3,23 @@
 from __future__ import annotations
 
 from .common import add_dataroot_args
+from .options import add_config_options, config_from_args
+from .train import CHOICES, TRAIN_HELP
+
+EXPERIMENT_HELP = {
+    "preset": "model preset of every method (paper or tiny)",
+    "protocol": "paper: as the released scripts; strict: the database only from before the date threshold",
+    "tables": "the tables to make, among I, fig3, II, III, IV",
+    "train_location": "the location every method trains on (Table III tests the others)",
+    "workers": "preprocessing processes",
+}
+# The common training recipe of every run (`einet train`'s options of the same names).
+RECIPE = ("epochs", "steps_per_epoch", "lr", "lr_step", "lr_gamma", "negatives", "validate", "seed")
 
 
 def register(sub) -> None:
+    from ..experiments.config import ExperimentConfig
+
     p = sub.add_parser("experiments", help="run the paper's experiments (Tables I-IV, Fig. 3) into a report",
                        description="Build the NUSC-PR splits, preprocess, train every method of the paper's "
                                    "tables, evaluate them and write REPORT/report.md with Table I (supervised), "
@@ -14,33 +28,21 @@ def register(sub) -> None:
                                    "are reused on a second call.")
     add_dataroot_args(p)
     p.add_argument("--out", required=True, help="report folder")
-    p.add_argument("--preset", default="paper", help="model preset of every method (paper or tiny)")
-    p.add_argument("--protocol", default="paper", choices=["paper", "strict"])
-    p.add_argument("--tables", default="I,fig3,II,III,IV", help="comma-separated subset of I,fig3,II,III,IV")
-    p.add_argument("--epochs", type=int, default=20)
-    p.add_argument("--steps-per-epoch", type=int, default=0, help="fixed steps per epoch (default: every tuple)")
-    p.add_argument("--lr", type=float, default=1e-5)
-    p.add_argument("--lr-step", type=int, default=5)
-    p.add_argument("--negatives", choices=("fixed", "mined"), default="fixed",
-                   help="training negatives: the split's pre-sampled ones (the paper) or mined per step "
-                   "(einet train --help)")
-    p.add_argument("--validate", action="store_true", help="validation AR@N after every epoch")
-    p.add_argument("--train-location", default="boston-seaport")
-    p.add_argument("--workers", type=int, default=2, help="preprocessing processes")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--quiet", action="store_true")
+    add_config_options(p, ExperimentConfig, EXPERIMENT_HELP, choices={"protocol": ("paper", "strict")})
+    default = ExperimentConfig()
+    add_config_options(p, type(default.train), {k: TRAIN_HELP[k] for k in RECIPE}, base=default.train,
+                       choices=CHOICES)
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..experiments import ExperimentConfig, run_experiments
 
-    cfg = ExperimentConfig(preset=args.preset, protocol=args.protocol, tables=tuple(args.tables.split(",")),
-                           epochs=args.epochs, steps_per_epoch=args.steps_per_epoch, lr=args.lr,
-                           lr_step=args.lr_step, validate=args.validate, train_location=args.train_location,
-                           workers=args.workers, seed=args.seed, negatives=args.negatives)
+    base = ExperimentConfig()
+    recipe = config_from_args(type(base.train), args, {k: TRAIN_HELP[k] for k in RECIPE}, base=base.train)
+    cfg = config_from_args(ExperimentConfig, args, EXPERIMENT_HELP, train=recipe)
     result = run_experiments(args.dataroot, args.version, args.out, cfg, progress=not args.quiet)
     print(result["markdown"])
     print(f"written {result['root']}/report.md")
     return 0
-

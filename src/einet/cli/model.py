@@ -22,14 +22,10 @@ def run_list(args) -> int:
 
 
 def run_summary(args) -> int:
-    from ..errors import EINetError
     from ..models import create_model
     from ..models.summary import summarize
 
-    try:
-        model = create_model(args.name, **({"preset": args.preset} if args.preset else {}))
-    except (KeyError, TypeError) as err:
-        raise EINetError(str(err)) from None
+    model = create_model(args.name, **({"preset": args.preset} if args.preset else {}))
     rows = summarize(model)
     width = max(len(r[0]) for r in rows)
     from ..models import has_presets

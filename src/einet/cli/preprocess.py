@@ -18,7 +18,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="cache folder")
     p.add_argument("--image-size", default="640x352", metavar="WxH",
                    help="working resolution of the camera branch (default: 640x352, the paper's)")
-    p.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)))
+    p.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)),
+                   help="preprocessing processes (default: the CPU count, at most 4)")
     p.add_argument("--skip-bad", action="store_true",
                    help="skip frames whose files are missing or corrupt and list them in report.json "
                         "(default: stop at the first)")

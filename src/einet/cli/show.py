@@ -26,7 +26,11 @@ def run(args) -> int:
     if args.token is None:
         frame = frames[0]
     elif args.token.startswith("#"):
-        frame = frames[int(args.token[1:])]
+        index = args.token[1:]
+        if not index.isdigit() or int(index) >= len(frames):
+            raise DatasetError(f"--token {args.token!r}: '#N' takes a keyframe number from 0 to {len(frames) - 1} "
+                               f"({reader.dataroot}/{args.version} has {len(frames)} keyframes)")
+        frame = frames[int(index)]
     else:
         match = [f for f in frames if f.sample_token == args.token]
         if not match:

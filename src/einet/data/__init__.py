@@ -1,4 +1,4 @@
-"""Batches for models: batch dicts with the keys of shared/DESIGN.md §2."""
+"""Batches for models: batch dicts with the keys listed in docs/architecture.md."""
 
 from .raw import frame_batch
 from .tuples import FrameLoader, check_same_data, training_tuples

@@ -1,6 +1,6 @@
 """Batches for learned models from a NUSC-PR split and the preprocessing cache.
 
-`FrameLoader` turns sample tokens into batch dicts (shared/DESIGN.md §2) with the keys a model asks for:
+`FrameLoader` turns sample tokens into batch dicts (docs/architecture.md) with the keys a model asks for:
 `images` (B, 6, 3, H, W) ImageNet-normalised at the model's size (the cache's working resolution by
 default), `lidar_range` (B, 5, 32, 1056) rendered range image, `sparse_depth` (B, 6, H, W), `calib`
 {"intrinsics", "cam_to_lidar", "lidar_to_ego"}, `pose` (B, 4, 4); from the LiDAR file: `points` (list of
@@ -20,7 +20,7 @@ from ..benchmark.files import load_manifest, load_set
 from ..errors import EINetError
 from ..nuscenes import NuScenesReader, read_image, read_lidar
 from ..preprocess.baseline_inputs import cvtnet_inputs, occupancy_grid
-from ..preprocess.cache import load_record, rendered_from_record, sparse_to_dense
+from ..preprocess.cache import load_cache_manifest, load_record, rendered_from_record, sparse_to_dense
 from .images import normalise_images
 
 ALL_KEYS = ("images", "lidar_range", "sparse_depth", "calib", "pose", "points", "range_bev", "occupancy")
@@ -32,10 +32,8 @@ CACHE_SIZED = ("sparse_depth", "calib")  # inputs tied to the cache's working im
 
 class FrameLoader:
     def __init__(self, reader: NuScenesReader, cache: str | Path):
-        import msgspec
-
         self.reader, self.cache = reader, Path(cache)
-        manifest = msgspec.json.decode((self.cache / "manifest.json").read_bytes())
+        manifest = load_cache_manifest(self.cache)
         self.height, self.width = manifest["config"]["image_height"], manifest["config"]["image_width"]
         self.frames = {f.sample_token: f for f in reader.frames()}
 
@@ -96,12 +94,10 @@ def collate(frames: list[dict]) -> dict:
 
 def check_same_data(reader: NuScenesReader, split_dir: str | Path, cache: str | Path) -> None:
     """Refuse a split and a cache (or either and the dataroot) made from different data, naming both sides."""
-    import msgspec
-
-    from ..benchmark.build import dataset_fingerprint
+    from ..nuscenes import dataset_fingerprint
 
     split_print = load_manifest(split_dir)["dataset_fingerprint"]
-    manifest = msgspec.json.decode((Path(cache) / "manifest.json").read_bytes())
+    manifest = load_cache_manifest(cache)
     cache_print = manifest.get("dataset_fingerprint")
     if split_print != cache_print:
         raise EINetError(f"split {split_dir} (data fingerprint {split_print}) and cache {cache} (fingerprint "

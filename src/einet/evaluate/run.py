@@ -9,7 +9,6 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-import msgspec
 import numpy as np
 
 from ..benchmark.evaluate import evaluate_split, markdown_table
@@ -18,11 +17,12 @@ from ..benchmark.metrics import DEFAULT_NS, retrieve
 from ..data import FrameLoader, check_same_data
 from ..errors import EINetError
 from ..io import write_bytes, write_json
+from ..io.figures import pyplot, save_figure
 from ..models import create_model
 from ..nuscenes import NuScenesReader, read_image
-from ..report.figures import pyplot, save_figure
 from ..train.checkpoint import latest_epoch, load_checkpoint
 from ..train.descriptors import describe
+from ..train.loop import run_info
 
 
 def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out: str | Path,
@@ -58,10 +58,9 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
                  figure: bool = True, locations=None) -> dict:
     """A run's checkpoint (the latest by default) on a split; writes to OUT (default RUN/eval-<set>)."""
     run, split = Path(run), Path(split)
-    info_path = run / "run.json"
-    if not info_path.is_file():
+    if not (run / "run.json").is_file():
         raise EINetError(f"{run}: not a training run (no run.json)")
-    meta = msgspec.json.decode(info_path.read_bytes())
+    meta = run_info(run)
     epoch = epoch or latest_epoch(run)
     if epoch is None:
         raise EINetError(f"{run}: no checkpoint to evaluate")

@@ -1,16 +1,15 @@
-"""What `einet experiments` and `einet demo` run: methods per table, model preset, training budget."""
+"""What `einet experiments` and `einet demo` run: methods per table, model preset, training recipe."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, replace
 
 from ..errors import EINetError
+from ..train.config import TrainConfig
 
-TRAINING_FREE = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
-MODALITY = {"netvlad": "C", "mrnetvlad": "C", "colour_layout_camera": "C", "ot": "L", "cvtnet": "L",
-            "scan_context_lidar": "L", "adafusion": "L+C", "lcpr": "L+C", "einet": "L+C", "einet_rl": "L+C",
-            "einet_rc": "L+C", "handcrafted_fusion": "L+C"}
 TABLES = ("I", "fig3", "II", "III", "IV")
+# Set per run by the experiment itself, not by a budget.
+PER_RUN = ("model", "preset", "locations")
 
 
 @dataclass(frozen=True)
@@ -22,20 +21,14 @@ class ExperimentConfig:
     fig3: tuple[str, ...] = ("adafusion", "lcpr", "einet")
     table2: tuple[str, ...] = ("einet", "einet_rl", "einet_rc")
     table3: tuple[str, ...] = ("adafusion", "lcpr", "einet")
-    floor: tuple[str, ...] = TRAINING_FREE  # training-free rows under Table I
+    floor: tuple[str, ...] | None = None  # training-free rows under Table I (None: every registered one)
     untrained: tuple[str, ...] = ()  # models also scored at their initialisation (the demo's EINet)
     tables: tuple[str, ...] = TABLES
-    # Training budget: the paper's 20 epochs over every tuple by default; steps_per_epoch > 0 fixes it.
-    epochs: int = 20
-    steps_per_epoch: int = 0
-    lr: float = 1e-5
-    lr_step: int = 5
-    lr_gamma: float = 0.5
-    negatives: str = "fixed"  # or "mined" (einet train --negatives)
-    budgets: dict = field(default_factory=dict)  # model -> {"epochs", "steps_per_epoch", "lr", "negatives"}
+    # The recipe every run starts from (the paper's by default; no validation, which costs time), and
+    # per-model changes to it: model -> {TrainConfig field: value}.
+    train: TrainConfig = TrainConfig(validate=False)
+    budgets: dict = field(default_factory=dict)
     curve_max_n: int = 25
-    validate: bool = False
-    seed: int = 0
     workers: int = 2
 
     def __post_init__(self):
@@ -45,17 +38,25 @@ class ExperimentConfig:
         unknown = sorted({m for m in self.budgets} - {*self.table1, *self.fig3, *self.table2, *self.table3})
         if unknown:
             raise EINetError(f"experiments: budgets for model(s) {unknown} that no table trains")
-        known = self._base_budget()
+        known = [f.name for f in fields(TrainConfig) if f.name not in PER_RUN]
         keys = sorted({k for b in self.budgets.values() for k in b} - set(known))
         if keys:
             raise EINetError(f"experiments: unknown budget key(s) {keys}; known: {', '.join(known)}")
 
-    def _base_budget(self) -> dict:
-        return {"epochs": self.epochs, "steps_per_epoch": self.steps_per_epoch, "lr": self.lr,
-                "negatives": self.negatives}
+    def train_config(self, model: str) -> TrainConfig:
+        """The training settings of `model`'s run."""
+        return replace(self.train, model=model, preset=self.preset, locations=(self.train_location,),
+                       **self.budgets.get(model, {}))
 
-    def budget(self, model: str) -> dict:
-        return {**self._base_budget(), **self.budgets.get(model, {})}
+    def trained_models(self) -> list[str]:
+        """The models the chosen tables train (and `untrained` ones, scored at their initialisation)."""
+        lists = {"I": self.table1, "fig3": self.fig3, "II": self.table2, "III": self.table3}
+        return sorted({m for t in self.tables for m in lists.get(t, ())} | set(self.untrained))
+
+    def floor_models(self) -> tuple[str, ...]:
+        from ..models import training_free_models
+
+        return tuple(training_free_models()) if self.floor is None else self.floor
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -11,17 +11,19 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..synth import generate
+from ..train.config import TrainConfig
 from .config import ExperimentConfig
 from .report import run_experiments
 
 # The strict protocol: under the paper's, a test query's own drive sits in the database and every method,
 # even the training-free ones, is near 100 % on the synthetic world. Budgets fit the 20-minute target on two
-# CPU cores, world generation included: boston-seaport has 362 training tuples; a step costs ~0.1 s for OT,
-# ~1.5 s for tiny LCPR or EINet, so OT sees every tuple 5 times and LCPR and EINet 120 of them once. A higher
-# learning rate than the paper's 1e-5 for so few steps.
+# CPU cores, world generation included: boston-seaport has 362 training tuples, and an OT step is an order of
+# magnitude cheaper than a tiny LCPR or EINet step, so OT sees every tuple 5 times and LCPR and EINet 120 of
+# them once. A higher learning rate than the paper's 1e-5 for so few steps.
 DEMO = ExperimentConfig(
     preset="tiny", protocol="strict", tables=("I",), table1=("ot", "lcpr", "einet"), untrained=("einet",),
-    epochs=1, steps_per_epoch=120, lr=1e-4, lr_step=100, budgets={"ot": {"epochs": 5, "steps_per_epoch": 0}})
+    train=TrainConfig(epochs=1, steps_per_epoch=120, lr=1e-4, lr_step=100, validate=False),
+    budgets={"ot": {"epochs": 5, "steps_per_epoch": 0}})
 
 
 def run_demo(out: str | Path = "data/demo", workers: int = 2, progress: bool = True,

@@ -15,12 +15,12 @@ from pathlib import Path
 import torch
 
 from ..io import write_bytes, write_json
-from ..models import create_model
+from ..models import check_preset, create_model, model_class
 from ..models.summary import example_batch
 from ..nuscenes.schema import LOCATION_ABBR
 from ..report.runtime import PAPER_MS, module_times
 from ..train.distributed import to_device
-from .config import MODALITY, ExperimentConfig
+from .config import ExperimentConfig
 from .runs import model_scores, run_scores, trained_run
 from .tables import cell, curve_figure, recall, write_table
 from .workspace import Workspace, prepare
@@ -29,15 +29,16 @@ NS = (1, 5, 10, 20)
 
 
 def _setting(cfg: ExperimentConfig, scheme: str) -> str:
-    budget = (f"{cfg.epochs} epochs" + (f" x {cfg.steps_per_epoch} steps" if cfg.steps_per_epoch else "")
-              + f", lr {cfg.lr:g}" + (f", {cfg.negatives} negatives" if cfg.negatives != "fixed" else ""))
+    t = cfg.train
+    budget = (f"{t.epochs} epochs" + (f" x {t.steps_per_epoch} steps" if t.steps_per_epoch else "")
+              + f", lr {t.lr:g}" + (f", {t.negatives} negatives" if t.negatives != "fixed" else ""))
     extra = "; per-model budgets " + ", ".join(f"{m}: {b}" for m, b in cfg.budgets.items()) if cfg.budgets else ""
     return (f"NUSC-PR {scheme}, {cfg.protocol} protocol, trained on {cfg.train_location}; preset {cfg.preset}; "
-            f"{budget}{extra}; seed {cfg.seed}")
+            f"{budget}{extra}; seed {t.seed}")
 
 
 def _recall_rows(results: dict[str, dict], location: str, ns=NS) -> list[list[str]]:
-    return [[name, MODALITY.get(name.split(" ")[0], "?")] + [cell(recall(r, location, n)) for n in ns]
+    return [[name, model_class(name.split(" ")[0]).modality] + [cell(recall(r, location, n)) for n in ns]
             for name, r in results.items()]
 
 
@@ -49,7 +50,7 @@ def table1(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
         results[model] = run_scores(ws, trained, ws.supervised, NS, [loc])
     for model in cfg.untrained:
         results[f"{model} (untrained)"] = model_scores(ws, cfg, model, ws.supervised, NS, [loc], True)
-    floor = {m: model_scores(ws, cfg, m, ws.supervised, NS, [loc]) for m in cfg.floor}
+    floor = {m: model_scores(ws, cfg, m, ws.supervised, NS, [loc]) for m in cfg.floor_models()}
     rows = _recall_rows(results, loc)
     if floor:
         rows += [["*training-free floor*", "", "", "", "", ""]] + _recall_rows(floor, loc)
@@ -125,6 +126,8 @@ def table4(ws: Workspace, cfg: ExperimentConfig) -> tuple[str, dict]:
 def run_experiments(dataroot: str | Path, version: str, out: str | Path, cfg: ExperimentConfig,
                     progress: bool = True) -> dict:
     started = time.perf_counter()
+    for model in cfg.trained_models():  # before any split or cache is written
+        check_preset(model, cfg.preset)
     ws = prepare(dataroot, version, out, cfg, progress)
     sections, results = [], {}
     steps = {"I": lambda: table1(ws, cfg, progress), "fig3": lambda: figure3(ws, cfg, progress),

@@ -17,28 +17,21 @@ import torch
 from ..data import FrameLoader
 from ..errors import EINetError
 from ..evaluate.run import evaluate_model, evaluate_run
-from ..models import code_fingerprint, create_model, has_presets
+from ..models import code_fingerprint, create_model, model_class
 from ..nuscenes import NuScenesReader
 from ..nuscenes.schema import LOCATION_ABBR
 from ..train.checkpoint import latest_epoch
 from ..train.config import TrainConfig
-from ..train.loop import initialise, train, trained_on
+from ..train.loop import initialise, run_info, train, trained_on
 from .config import ExperimentConfig
 from .workspace import Workspace
-
-
-def train_config(cfg: ExperimentConfig, model: str) -> TrainConfig:
-    b = cfg.budget(model)
-    return TrainConfig(model=model, preset=cfg.preset, epochs=b["epochs"], lr=b["lr"], lr_step=cfg.lr_step,
-                       lr_gamma=cfg.lr_gamma, seed=cfg.seed, steps_per_epoch=b["steps_per_epoch"],
-                       validate=cfg.validate, locations=(cfg.train_location,), negatives=b["negatives"])
 
 
 def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, split: Path,
                 progress: bool = True) -> tuple[Path, int]:
     """The run folder and the epoch to score (a run with more epochs than asked is scored at that epoch)."""
     run = ws.root / "runs" / scheme / model
-    tc = train_config(cfg, model)
+    tc = cfg.train_config(model)
     last = latest_epoch(run)
     if last is not None and not trained_on(run, split):
         # The workspace rebuilt this split (new data or a new split format): its old runs learnt other tuples.
@@ -49,7 +42,7 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
         wanted = msgspec.json.decode(msgspec.json.encode(tc.to_dict()))
         # Settings added since the run was made count as their defaults, which is how it was trained.
         defaults = msgspec.json.decode(msgspec.json.encode(TrainConfig().to_dict()))
-        stored = {**defaults, **msgspec.json.decode((run / "run.json").read_bytes())["train"]}
+        stored = {**defaults, **run_info(run)["train"]}
         if {k: v for k, v in stored.items() if k != "epochs"} != {k: v for k, v in wanted.items() if k != "epochs"}:
             raise EINetError(f"{run} was trained with other settings ({stored}); delete it or use another --out")
         if last >= tc.epochs:
@@ -86,12 +79,12 @@ def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, 
     old = _reusable(out, split, ns)
     if old is not None and old.get("model_code") == code:
         return old
-    torch.manual_seed(cfg.seed)
-    net = create_model(model, preset=cfg.preset) if has_presets(model) else create_model(model)
+    torch.manual_seed(cfg.train.seed)
+    net = create_model(model) if model_class(model).training_free() else create_model(model, preset=cfg.preset)
     loader = FrameLoader(NuScenesReader(ws.dataroot, ws.version), ws.cache)
     if untrained:
         loader.check_model(net, model)
-        initialise(net, loader, split, cfg.seed)
+        initialise(net, loader, split, cfg.train.seed)
     return evaluate_model(net, name, loader, split, out, query_set, ns, figure=False, locations=locations,
                           info={"model_code": code})
 

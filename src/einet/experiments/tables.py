@@ -7,7 +7,7 @@ import io
 from pathlib import Path
 
 from ..io import write_bytes
-from ..report.figures import pyplot, save_figure
+from ..io.figures import pyplot, save_figure
 
 
 def recall(result: dict, location: str, n: int) -> float | None:

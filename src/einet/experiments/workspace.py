@@ -16,11 +16,10 @@ from pathlib import Path
 import msgspec
 
 from ..benchmark import SplitConfig, build
-from ..benchmark.build import dataset_fingerprint
 from ..benchmark.files import FORMAT
 from ..errors import EINetError
 from ..models.einet import einet_config
-from ..nuscenes import NuScenesReader
+from ..nuscenes import NuScenesReader, dataset_fingerprint
 from ..nuscenes.schema import LOCATION_ABBR, LOCATIONS
 from ..preprocess.cache import CacheConfig
 from ..preprocess.run import preprocess

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import msgspec
 
+from ..errors import EINetError
+
 # mkstemp creates files readable by the owner only; datasets and results are meant to be shared.
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -42,3 +44,21 @@ def write_json(target: str | Path, obj, indent: int = 1) -> None:
     if indent >= 0:
         data = msgspec.json.format(data, indent=indent)
     write_bytes(target, data + b"\n")
+
+
+def read_json(path: str | Path, what: str, fix: str = "") -> dict:
+    """A JSON object written by einet; EINetError naming the file when it is missing, truncated or not an
+    object. `what` names the file's role ("cache manifest"), `fix` says what to do about it."""
+    path = Path(path)
+    hint = f"; {fix}" if fix else ""
+    try:
+        value = msgspec.json.decode(path.read_bytes())
+    except FileNotFoundError:
+        raise EINetError(f"{path}: {what} is missing{hint}") from None
+    except IsADirectoryError:
+        raise EINetError(f"{path}: {what} is a folder, not a file{hint}") from None
+    except msgspec.DecodeError as err:
+        raise EINetError(f"{path}: {what} is damaged or truncated ({err}){hint}") from None
+    if not isinstance(value, dict):
+        raise EINetError(f"{path}: {what} is not a JSON object{hint}")
+    return value

@@ -1,5 +1,15 @@
-"""Place-recognition models behind one registry (shared/DESIGN.md §5, §6)."""
+"""Place-recognition models behind one registry (docs/architecture.md, docs/baselines.md)."""
 
-from .registry import code_fingerprint, create_model, has_presets, list_models, register_model
+from .registry import (
+    check_preset,
+    code_fingerprint,
+    create_model,
+    has_presets,
+    list_models,
+    model_class,
+    register_model,
+    training_free_models,
+)
 
-__all__ = ["code_fingerprint", "create_model", "has_presets", "list_models", "register_model"]
+__all__ = ["check_preset", "code_fingerprint", "create_model", "has_presets", "list_models", "model_class",
+           "register_model", "training_free_models"]

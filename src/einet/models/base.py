@@ -1,6 +1,6 @@
 """What every registered model declares, so that one loader, one training loop and one evaluation serve all.
 
-- `required_inputs`: the batch keys forward and the training loss read (shared/DESIGN.md §2 and
+- `required_inputs`: the batch keys forward and the training loss read (docs/architecture.md, and
   `einet.data.FrameLoader`): images, lidar_range, sparse_depth, calib, points, range_bev, occupancy;
 - `image_size`: (width, height) the camera images are resized to, or None for LiDAR-only models;
 - `descriptor_norm`: the L2 norm of every descriptor (1 for most; CVTNet's 768-d is three unit vectors,
@@ -8,7 +8,10 @@
 - `training_loss(outputs, batch, positives, negatives, generator)`: the model's own objective on a batch of
   tuples [query, positives..., negatives...], a dict with "total";
 - `initialise(batches)`: data-dependent initialisation before training (NetVLAD's k-means), optional;
-- `original`: facts about the original code's model (descriptor size, parameters) for `einet model summary`.
+- `original`: facts about the original code's model (descriptor size, parameters) for `einet model summary`;
+- `modality`: the sensors the descriptor uses, "L", "C" or "L+C" (the tables' Modality column);
+- `presets`: the size presets its factory takes (`paper`, `tiny`; none for training-free descriptors);
+- `training_free()`: True for descriptors without a training loss.
 """
 
 from __future__ import annotations
@@ -24,6 +27,12 @@ class PlaceModel(nn.Module):
     descriptor_norm: float | None = 1.0
     init_frames: int = 0  # frames `initialise` wants (0: no data-dependent initialisation)
     original: dict = {}
+    modality: str = ""
+    presets: tuple[str, ...] = ("paper", "tiny")
+
+    @classmethod
+    def training_free(cls) -> bool:
+        return cls.training_loss is PlaceModel.training_loss
 
     @property
     def image_size(self) -> tuple[int, int] | None:

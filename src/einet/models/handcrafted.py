@@ -40,6 +40,8 @@ def relative_colour(cells: torch.Tensor, colour_dim: int, frame_dims: tuple[int,
 
 
 class ScanContextLidar(PlaceModel):
+    modality = "L"
+    presets = ()
     required_inputs = ("points",)
 
     def __init__(self, rings: int = 20, sectors: int = 60, max_range: float = 60.0, harmonics: int = 6,
@@ -70,6 +72,8 @@ class ScanContextLidar(PlaceModel):
 
 
 class ColourLayoutCamera(PlaceModel):
+    modality = "C"
+    presets = ()
     required_inputs = ("images",)
 
     def __init__(self, grid: tuple[int, int] = (4, 8), intensity_weight: float = 0.1, direction_invariant: bool = True):
@@ -111,6 +115,8 @@ class ColourLayoutCamera(PlaceModel):
 
 
 class HandcraftedFusion(PlaceModel):
+    modality = "L+C"
+    presets = ()
     required_inputs = ("points", "images")
 
     def __init__(self, lidar_weight: float = 0.6, **lidar_kwargs):

@@ -1,11 +1,11 @@
-"""Place-recognition losses (paper §III-C, shared/DESIGN.md §5).
+"""Place-recognition losses (paper §III-C).
 
 - depth: mean L1 between LiDAR depths and the predicted depth at their pixels (valid pixels only);
 - lazy triplet: squared Euclidean distances, the hardest (farthest) positive, a hinge per negative, summed
   over negatives as OverlapTransformer's code (or their max); the printed formula lacks the hinge;
 - reprojection: mean L1 between the query's range image and the positive's points moved by the predicted
   pose and projected again, over pixels valid in both.
-The baselines' own objectives (shared/reference/baselines.md):
+The baselines' own objectives (from their original code; docs/baselines.md):
 - triplet margin (LCPR, NetVLAD): plain L2 distances, the feature-closest positive, a hinge per negative,
   averaged over negatives (LCPR, margin 0.5; NetVLAD's margin sqrt(0.1));
 - pairwise margin (AdaFusion): [alpha + y (|x1 - x2|_1 - m)]_+ with y = +1 for positive pairs, -1 for
@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import torch
 
-from ..geometry import range_image_to_points
-from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
-from ..preprocess.pseudo import reproject_range_image
+from ..geometry import LIDAR_RANGE_SPEC, RangeImageSpec, range_image, range_image_to_points, transform_points
 
 
 def depth_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -51,7 +49,8 @@ def reprojection_loss(query_range: torch.Tensor, positive_range: torch.Tensor, p
                       spec: RangeImageSpec = LIDAR_RANGE_SPEC) -> torch.Tensor:
     """(B, H, W) range images of the query and the positive, (B, 4, 4) predicted positive -> query transform."""
     points, valid = range_image_to_points(positive_range, spec)
-    moved = reproject_range_image(points, positive_to_query, spec, valid=valid)[:, 0]
+    # The ranges are differentiable in the pose (the pixel a point lands in is not): what trains PoseNet.
+    moved = range_image(transform_points(positive_to_query, points), spec, valid=valid)[:, 0]
     both = (moved > 0) & (query_range > 0)
     if not both.any():
         return moved.sum() * 0.0

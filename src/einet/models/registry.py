@@ -11,6 +11,8 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 
+from ..errors import EINetError
+
 _REGISTRY: dict[str, Callable] = {}
 
 
@@ -29,10 +31,21 @@ def list_models() -> list[str]:
 
 def has_presets(name: str) -> bool:
     """Whether a model takes `preset=` (paper / tiny); training-free descriptors take none."""
-    import inspect
+    return bool(model_class(name).presets)
 
+
+def model_class(name: str) -> type:
+    """The class a registered factory builds (from its return annotation), to read the model's metadata
+    (`modality`, `training_free()`, `required_inputs`) without building it."""
+    import typing
+
+    return typing.get_type_hints(_factory(name))["return"]
+
+
+def training_free_models() -> list[str]:
+    """The training-free descriptors, in the order they were registered."""
     _import_all()
-    return "preset" in inspect.signature(_REGISTRY[name]).parameters
+    return [name for name in _REGISTRY if model_class(name).training_free()]
 
 
 @functools.cache  # the source does not change while the process runs
@@ -49,10 +62,29 @@ def code_fingerprint() -> str:
 
 
 def create_model(name: str, **overrides):
+    """The registered model `name`, built with `overrides` (`preset=` and config fields); EINetError naming
+    the model, preset or key that is wrong."""
+    factory = _factory(name)
+    check_preset(name, overrides.get("preset"))
+    try:
+        return factory(**overrides)
+    except TypeError as err:  # an unknown keyword
+        raise EINetError(f"model {name!r}: {err}") from None
+
+
+def check_preset(name: str, preset: str | None) -> None:
+    """EINetError unless model `name` takes `preset` (None: no preset given)."""
+    presets = model_class(name).presets
+    if preset is not None and preset not in presets:
+        raise EINetError(f"model {name!r} has presets {', '.join(presets)}, not {preset!r}" if presets else
+                         f"model {name!r} is training-free and has no presets; leave out the preset")
+
+
+def _factory(name: str) -> Callable:
     _import_all()
     if name not in _REGISTRY:
-        raise KeyError(f"unknown model {name!r}; registered: {sorted(_REGISTRY)}")
-    return _REGISTRY[name](**overrides)
+        raise EINetError(f"unknown model {name!r}; registered: {', '.join(sorted(_REGISTRY))}")
+    return _REGISTRY[name]
 
 
 def _import_all() -> None:

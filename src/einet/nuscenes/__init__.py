@@ -1,9 +1,9 @@
 """nuScenes-format data: the schema written once, a fast table reader and the sensor-file readers."""
 
 from .frame import Frame, SensorFrame
-from .reader import NuScenesReader, SceneInfo, sensor_path
+from .reader import NuScenesReader, SceneInfo, dataset_fingerprint, sensor_path
 from .schema import CAMERAS, LIDAR, LOCATIONS
 from .sensors import read_image, read_lidar
 
-__all__ = ["Frame", "SensorFrame", "NuScenesReader", "SceneInfo", "CAMERAS", "LIDAR", "LOCATIONS",
-           "read_image", "read_lidar", "sensor_path"]
+__all__ = ["Frame", "SensorFrame", "NuScenesReader", "SceneInfo", "dataset_fingerprint", "CAMERAS", "LIDAR",
+           "LOCATIONS", "read_image", "read_lidar", "sensor_path"]

@@ -8,6 +8,7 @@ columns (NumPy arrays, one row per keyframe and sensor); `Frame` objects are mad
 
 from __future__ import annotations
 
+import hashlib
 import posixpath
 from dataclasses import dataclass
 from functools import cached_property
@@ -304,3 +305,8 @@ def _check_relative(filename: str, token: str) -> None:
     if not filename or posixpath.isabs(filename) or filename.startswith("\\") or ":" in parts[0] or ".." in parts:
         raise DatasetError(f"sample_data token {token!r}: field 'filename' {filename!r} "
                            "must be a relative path inside the dataroot")
+
+
+def dataset_fingerprint(reader: NuScenesReader) -> str:
+    """Identifies the keyframes a split was built from (to refuse mixing splits and caches of other data)."""
+    return hashlib.sha256("\n".join(reader.sample_tokens).encode()).hexdigest()[:16]

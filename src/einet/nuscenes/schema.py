@@ -2,7 +2,7 @@
 
 Both the reader (`einet.nuscenes.reader`) and the synthetic writer (`einet.synth`) use these
 definitions, so the format cannot drift between what we write and what we read.
-Source: nuscenes-devkit `docs/schema_nuscenes.md` (facts in shared/reference/ecosystem.md §2.3).
+Source: nuscenes-devkit `docs/schema_nuscenes.md`.
 """
 
 from __future__ import annotations

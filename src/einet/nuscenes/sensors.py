@@ -22,6 +22,8 @@ def read_lidar(path: str | Path) -> np.ndarray:
     if len(raw) % row_bytes:
         raise SensorFileError(f"{path}: size {len(raw)} bytes is not a multiple of {row_bytes} "
                               f"({LIDAR_POINT_DIMS} float32 per point); the file is truncated or not a .pcd.bin")
+    if not raw:
+        raise SensorFileError(f"{path}: empty LiDAR file (0 bytes)")
     points = np.frombuffer(raw, dtype="<f4").reshape(-1, LIDAR_POINT_DIMS)
     bad = ~np.isfinite(points[:, :3]).all(axis=1)
     if bad.any():
@@ -35,7 +37,7 @@ def read_image(path: str | Path) -> np.ndarray:
     path = Path(path)
     try:
         with Image.open(path) as img:
-            # convert() copies even an RGB image: skipping it saves ~1 ms per 1600 x 900 image
+            # convert() copies even an RGB image: a whole frame's copy per camera for nothing
             return np.asarray(img if img.mode == "RGB" else img.convert("RGB"))
     except FileNotFoundError:
         raise SensorFileError(f"{path}: camera image not found") from None

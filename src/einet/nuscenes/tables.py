@@ -11,44 +11,51 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Annotated
 
 import msgspec
 
 from ..errors import DatasetError
+from .tokens import TOKEN_PATTERN, TOKEN_RULE
+
+# Checked while decoding: a token names files (the cache's), so it must never hold a path.
+Token = Annotated[str, msgspec.Meta(pattern=TOKEN_PATTERN)]
+Link = Annotated[str, msgspec.Meta(pattern=TOKEN_PATTERN.replace("{1,", "{0,"))]  # next / prev: "" at the ends
 
 BLOCK_BYTES = 1 << 20  # 2 MiB of JSON per block: bounds the rows alive at once
 
 
 class Log(msgspec.Struct, gc=False):
-    token: str
+    token: Token
     logfile: str
     date_captured: str
     location: str
 
 
 class Scene(msgspec.Struct, gc=False):
-    token: str
-    log_token: str
+    token: Token
+    log_token: Token
     name: str
-    first_sample_token: str
+    first_sample_token: Token
     nbr_samples: int
 
 
 class Sample(msgspec.Struct, gc=False):
-    token: str
+    token: Token
     timestamp: int
-    scene_token: str
-    next: str
-    prev: str
+    scene_token: Token
+    next: Link
+    prev: Link
 
 
 class SampleData(msgspec.Struct, gc=False):
-    token: str
-    sample_token: str
-    ego_pose_token: str
-    calibrated_sensor_token: str
+    token: Token
+    sample_token: Token
+    ego_pose_token: Token
+    calibrated_sensor_token: Token
     timestamp: int
     is_key_frame: bool
     filename: str
@@ -57,22 +64,22 @@ class SampleData(msgspec.Struct, gc=False):
 
 
 class CalibratedSensor(msgspec.Struct, gc=False):
-    token: str
-    sensor_token: str
+    token: Token
+    sensor_token: Token
     translation: tuple[float, float, float]
     rotation: tuple[float, float, float, float]
     camera_intrinsic: list[list[float]]
 
 
 class EgoPose(msgspec.Struct, gc=False):
-    token: str
+    token: Token
     timestamp: int
     translation: tuple[float, float, float]
     rotation: tuple[float, float, float, float]
 
 
 class Sensor(msgspec.Struct, gc=False):
-    token: str
+    token: Token
     channel: str
     modality: str
 
@@ -193,6 +200,10 @@ def _explain(path: Path, name: str, err: Exception) -> str:
         for field in required:
             if field not in row:
                 return f"{path}: row token {token!r}: field '{field}' is missing"
+        for field in fields:
+            value = row.get(field)
+            if field.endswith("token") and not (isinstance(value, str) and re.match(TOKEN_PATTERN, value)):
+                return f"{path}: row {i}: field '{field}' is {value!r}, not a token ({TOKEN_RULE})"
         for field, value in row.items():
             if isinstance(value, float) and not math.isfinite(value):
                 return f"{path}: row token {token!r}: field '{field}' is not finite"

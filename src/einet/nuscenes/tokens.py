@@ -1,12 +1,31 @@
-"""Vectorised token joins: token -> row for hundreds of thousands of tokens without a Python loop.
+"""Tokens: what a valid one looks like, and vectorised joins (token -> row for hundreds of thousands of
+tokens without a Python loop).
 
-nuScenes tokens are 32 hexadecimal digits, i.e. 128-bit numbers; as two uint64 words they can be sorted
-and searched with NumPy. Any table whose tokens are not all of that form falls back to a dict.
+nuScenes tokens are 32 lowercase hexadecimal digits. einet accepts any 1 to 64 letters, digits, '_' or '-',
+so that datasets in the nuScenes layout with other identifiers load too: such a token can never be '..',
+hold a path separator or start with a dot, so a file named after it stays in its folder (the cache names
+each frame's file after its sample token). As 128-bit numbers, 32-hex-digit tokens are sorted and searched
+as two uint64 words with NumPy; any table whose tokens are not all of that form falls back to a dict.
 """
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
+
+from ..errors import DatasetError
+
+TOKEN_PATTERN = "^[0-9A-Za-z_-]{1,64}$"
+TOKEN_RULE = "1-64 letters, digits, '_' or '-' (nuScenes tokens are 32 hex digits)"
+_TOKEN = re.compile(TOKEN_PATTERN)
+
+
+def check_token(token, where: str) -> str:
+    """`token` itself if it is a valid token, else DatasetError naming `where` it came from."""
+    if not isinstance(token, str) or not _TOKEN.match(token):
+        raise DatasetError(f"{where}: {token!r} is not a token ({TOKEN_RULE})")
+    return token
 
 
 def hex_words(tokens: list[str]) -> np.ndarray | None:

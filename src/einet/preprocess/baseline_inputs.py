@@ -1,11 +1,11 @@
 """The LiDAR inputs of the baselines, from the same points and the same spherical projection.
 
-- CVTNet (shared/reference/baselines.md §2.1): 10 channels = 5 multi-layer range images (all points, then
+- CVTNet (BIT-MJY/CVTNet `tools/gen_ri_bev.py`): 10 channels = 5 multi-layer range images (all points, then
   range slices of 15 m up to 60 m) + 5 polar BEV images (all heights, then height slices of 4 m from -4 m),
   sharing the range image's yaw bins so a yaw rotation shifts both alike; BEV rows are radial bins, the
   value is height + sensor height with the highest point winning, 0 when empty. Adapted to nuScenes: the
   32 x 1056 grid and the +10/-30 degree field of view of our LiDAR range image.
-- AdaFusion (§5a): a binary occupancy grid of 72 x 72 x 48 voxels. NCLT's grid spans +-20 m x +-20 m x
+- AdaFusion (MetaSLAM/AdaFusion): a binary occupancy grid of 72 x 72 x 48 voxels. NCLT's grid spans +-20 m x +-20 m x
   0-5 m; nuScenes streets are wider, so our default spans +-36 m x +-36 m x -2..8 m around the LiDAR.
 - LCPR's 256 x 704 images are the cameras resized at load time (nothing to cache).
 """
@@ -16,8 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..geometry import nearest_per_pixel, range_image, spherical_project
-from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
+from ..geometry import LIDAR_RANGE_SPEC, RangeImageSpec, nearest_per_pixel, range_image, spherical_project
 from .lidar import remove_close
 
 CVTNET_RANGES = (0.0, 15.0, 30.0, 45.0, 60.0)

@@ -1,6 +1,7 @@
 """The preprocessing cache: per frame, what training and evaluation read, computed once.
 
-    CACHE/manifest.json              format, dataroot, version, dataset fingerprint, settings, counts
+    CACHE/manifest.json              format, dataroot, version, dataset fingerprint, settings (written before
+                                     the first frame, so frames of other settings are never mixed in), counts
     CACHE/frames/<tt>/<token>.npz    one file per keyframe (tt = the token's first two characters):
         range         (32, 1056) float32     LiDAR range image (m), -1 where empty
         rgbv          (4, 32, 1056) uint8    rendered R, G, B and visibility as 1 + 254 * value, 0 where empty
@@ -25,8 +26,9 @@ import numpy as np
 
 from ..errors import EINetError
 from ..geometry import invert_transform
-from ..io import write_bytes
+from ..io import read_json, write_bytes
 from ..nuscenes import Frame, read_image, read_lidar, sensor_path
+from ..nuscenes.tokens import check_token
 from .appearance import rendered_range_image
 from .cameras import project_to_cameras
 from .depth import sparse_depth_targets
@@ -40,6 +42,11 @@ KEYS = ("range", "rgbv", "depth_index", "depth_value", "intrinsics", "cam_to_lid
 class CacheConfig:
     image_height: int = 352  # working resolution of the camera branch (the paper's 352 x 640)
     image_width: int = 640
+
+    def __post_init__(self):
+        if self.image_height < 1 or self.image_width < 1:
+            raise EINetError(f"cache config: the working image size must be positive, got "
+                             f"{self.image_width}x{self.image_height}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -82,7 +89,19 @@ def rendered_from_record(record: dict[str, np.ndarray]) -> np.ndarray:
     return np.concatenate([record["range"][None], rgbv]).astype(np.float32)
 
 
+def load_cache_manifest(cache: str | Path) -> dict:
+    """CACHE/manifest.json (written before the first frame); EINetError naming it when missing or damaged."""
+    manifest = read_json(Path(cache) / "manifest.json", "cache manifest",
+                         "build the cache with `einet preprocess --out` on a fresh folder")
+    if manifest.get("format") != FORMAT or not isinstance(manifest.get("config"), dict):
+        raise EINetError(f"{Path(cache) / 'manifest.json'}: not an einet cache manifest (format "
+                         f"{manifest.get('format')!r}, expected {FORMAT!r})")
+    return manifest
+
+
 def frame_path(cache: str | Path, token: str) -> Path:
+    """CACHE/frames/<tt>/<token>.npz; the token is checked, so the path stays inside the cache."""
+    check_token(token, f"cache {cache}")
     return Path(cache) / "frames" / token[:2] / f"{token}.npz"
 
 

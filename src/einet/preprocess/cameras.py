@@ -1,8 +1,8 @@
 """LiDAR points seen by the six cameras: one projection shared by the depth targets and the rendering.
 
-A frame has ~34k points and six cameras, and each point lies in front of about half of them but inside
-one or two images. So the projection keeps only the (camera, point) pairs that land in an image: everything
-after it (nearest-wins depth, colour sampling) works on ~40k entries instead of 6 x 34k.
+A frame has ~34k points and six cameras, and each point lies inside one or two images. So the projection
+keeps only the (camera, point) pairs that land in an image: everything after it (nearest-wins depth, colour
+sampling) works on those pairs instead of 6 x 34k.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.compiled import project_pairs
+from ..geometry import pinhole_project
 
 
 @dataclass
@@ -19,14 +19,15 @@ class CameraProjection:
     """One entry per (camera, point) pair with the point in front of the camera and inside its image."""
 
     camera: np.ndarray  # (M,) int64 camera index, ascending
-    point: np.ndarray  # (M,) int64 index into the projected points
+    point: np.ndarray  # (M,) int64 index into the projected points, ascending within a camera
     u: np.ndarray  # (M,) float32 continuous pixel coordinates: pixel (row, col) covers [col, col+1) x [row, row+1)
     v: np.ndarray
     depth: np.ndarray  # (M,) metres along the camera's z axis
 
     def scaled(self, sx: float, sy: float) -> CameraProjection:
         """The same projection for images resized by (sx, sy)."""
-        return CameraProjection(self.camera, self.point, self.u * sx, self.v * sy, self.depth)
+        return CameraProjection(self.camera, self.point, self.u * np.float32(sx), self.v * np.float32(sy),
+                                self.depth)
 
 
 def project_to_cameras(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray,
@@ -39,9 +40,9 @@ def project_to_cameras(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams
     a millimetre in depth and about 1e-4 pixel at 1600 px.
     """
     width, height = image_size
-    # K [R | t] of every camera, composed in float64 and applied in float32 in one compiled pass over the
-    # (camera, point) pairs: no (C, N) temporaries for the ~80% of pairs outside every image.
-    proj = (intrinsics @ lidar_to_cams[:, :3, :]).astype(np.float32)
-    x, y, z = (np.ascontiguousarray(points[:, i], dtype=np.float32) for i in range(3))
-    camera, point, u, v, depth = project_pairs(proj, x, y, z, width, height, np.float32(min_depth))
-    return CameraProjection(camera, point, u, v, depth)
+    xyz = np.asarray(points[:, :3], dtype=np.float32)
+    uv, depth = pinhole_project(xyz, np.asarray(intrinsics, np.float64), np.asarray(lidar_to_cams, np.float64))
+    u, v = uv[..., 0], uv[..., 1]
+    inside = (depth > min_depth) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+    camera, point = np.nonzero(inside)
+    return CameraProjection(camera, point, u[camera, point], v[camera, point], depth[camera, point])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.compiled import nearest_of_each_pixel, pixel_depth_keys
+from ..geometry import nearest_per_pixel
 from .cameras import CameraProjection, project_to_cameras
 
 
@@ -12,12 +12,14 @@ def sparse_depth_targets(projection: CameraProjection, height: int, width: int,
                          min_depth: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
     """(flat index camera * H * W + row * W + col, float32 depth) of the nearest point at every hit pixel,
     indices ascending. `projection` at this (H, W) resolution."""
-    # Packed keys (pixel, depth bits), grouped by pixel in linear time; each pixel keeps its nearest depth.
-    depth = np.ascontiguousarray(projection.depth, dtype=np.float32)
-    keys = pixel_depth_keys(projection.camera, projection.u, projection.v, depth, height, width,
-                            np.float32(min_depth))
-    cameras = int(projection.camera.max()) + 1 if len(projection.camera) else 0
-    return nearest_of_each_pixel(keys, width, cameras * height)
+    p = projection
+    col, row = np.floor(p.u).astype(np.int64), np.floor(p.v).astype(np.int64)
+    ok = (p.depth > min_depth) & (col < width) & (row < height)  # >= 0 already; < may fail after scaling
+    depth = np.asarray(p.depth[ok], dtype=np.float32)
+    pixel = (p.camera[ok] * height + row[ok]) * width + col[ok]
+    # Compete only among the pixels hit (a few per cent of 6 x H x W), numbered in ascending order.
+    pixels, bin_of_pair = np.unique(pixel, return_inverse=True)
+    return pixels, depth[nearest_per_pixel(bin_of_pair, depth, len(pixels))]
 
 
 def sparse_depth(points: np.ndarray, intrinsics: np.ndarray, lidar_to_cams: np.ndarray, height: int, width: int,

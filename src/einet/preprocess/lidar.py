@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import range_image
-from ..geometry.compiled import rows_outside_box
-from ..geometry.projection import LIDAR_RANGE_SPEC, RangeImageSpec
+from ..geometry import LIDAR_RANGE_SPEC, RangeImageSpec, range_image
 
 
 def remove_close(points: np.ndarray, radius: float = 2.0) -> np.ndarray:
     """Drop points inside the square |x| < r and |y| < r around the sensor (nuscenes-devkit `remove_close`),
     which are returns from the ego vehicle itself. Returns `points` itself when none lies inside (the cache
     path filters once and passes the result on), a new array otherwise."""
-    return rows_outside_box(np.asarray(points), radius)
+    points = np.asarray(points)
+    keep = ~((np.abs(points[:, 0]) < radius) & (np.abs(points[:, 1]) < radius))
+    return points if keep.all() else points[keep]
 
 
 def lidar_range_image(points: np.ndarray, spec: RangeImageSpec = LIDAR_RANGE_SPEC) -> np.ndarray:

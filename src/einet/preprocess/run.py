@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from tqdm import tqdm
 
-from ..benchmark.build import dataset_fingerprint
 from ..benchmark.files import load_manifest, load_set
 from ..errors import EINetError
 from ..io import write_json
-from ..nuscenes import NuScenesReader
-from .cache import FORMAT, CacheConfig, frame_path, frame_record, write_record
+from ..nuscenes import NuScenesReader, dataset_fingerprint
+from .cache import FORMAT, CacheConfig, frame_path, frame_record, load_cache_manifest, write_record
 
 
 def split_tokens(split_dir: str | Path) -> list[str]:
@@ -27,6 +28,18 @@ def split_tokens(split_dir: str | Path) -> list[str]:
             for group in (s.positives or []) + (s.negatives or []):
                 tokens.update(group)
     return sorted(tokens)
+
+
+def _exit_with_parent(parent: int) -> None:
+    """In a worker: exit as soon as the parent process is gone (killed, say), instead of finishing its
+    share of frames for no one. A daemon thread polls, since the worker itself is busy computing frames."""
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _work(dataroot: str, frames: list, cfg: CacheConfig, cache: str, skip_bad: bool) -> list:
@@ -56,14 +69,9 @@ def preprocess(dataroot: str | Path, version: str, split_dir: str | Path, cache:
     if split["dataset_fingerprint"] != fingerprint:
         raise EINetError(f"split {split_dir} was built from other data (fingerprint {split['dataset_fingerprint']}) "
                          f"than {dataroot}/{version} (fingerprint {fingerprint})")
-    old = cache / "manifest.json"
-    if old.is_file():
-        import msgspec
-
-        previous = msgspec.json.decode(old.read_bytes())
-        if previous.get("dataset_fingerprint") != fingerprint or previous.get("config") != cfg.to_dict():
-            raise EINetError(f"{cache} holds a cache of other data or settings ({previous.get('dataroot')}, "
-                             f"{previous.get('config')}); use another --out")
+    settings = {"format": FORMAT, "dataroot": str(dataroot), "version": version, "dataset_fingerprint": fingerprint,
+                "split": str(split_dir), "config": cfg.to_dict()}
+    _claim(cache, settings)
     by_token = {f.sample_token: f for f in reader.frames()}
     wanted = split_tokens(split_dir)
     todo = [by_token[t] for t in wanted if not frame_path(cache, t).is_file()]
@@ -78,7 +86,7 @@ def preprocess(dataroot: str | Path, version: str, split_dir: str | Path, cache:
             bad.update({t: e for t, e in done if e})
             bar.update(len(done))
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
             jobs = [pool.submit(_work, str(dataroot), c, cfg, str(cache), skip_bad) for c in chunks]
             for job in as_completed(jobs):
                 done = job.result()
@@ -88,8 +96,21 @@ def preprocess(dataroot: str | Path, version: str, split_dir: str | Path, cache:
     seconds = time.perf_counter() - started
     write_json(cache / "report.json", {"bad_frames": [{"token": t, "error": e} for t, e in sorted(bad.items())],
                                        "processed": len(todo), "seconds": round(seconds, 2)})
-    manifest = {"format": FORMAT, "dataroot": str(dataroot), "version": version, "dataset_fingerprint": fingerprint,
-                "split": str(split_dir), "config": cfg.to_dict(), "frames": len(wanted) - len(bad),
-                "bad_frames": len(bad)}
+    manifest = {**settings, "frames": len(wanted) - len(bad), "bad_frames": len(bad)}
     write_json(cache / "manifest.json", manifest)
     return {**manifest, "processed": len(todo), "seconds": seconds}
+
+
+def _claim(cache: Path, settings: dict) -> None:
+    """Write the cache's settings before its first frame, or check them against those already there: a cache
+    holds frames of one dataset and one setting only (a rerun with others would silently mix them)."""
+    if (cache / "manifest.json").exists():
+        previous = load_cache_manifest(cache)
+        for key in ("dataset_fingerprint", "config"):
+            if previous.get(key) != settings[key]:
+                raise EINetError(f"{cache} holds a cache of other {'data' if key != 'config' else 'settings'} "
+                                 f"({key}: {previous.get(key)} there, {settings[key]} asked); use another --out")
+        return
+    if (cache / "frames").is_dir() and any((cache / "frames").iterdir()):
+        raise EINetError(f"{cache} holds frames but no manifest.json (of unknown settings); use another --out")
+    write_json(cache / "manifest.json", {**settings, "frames": 0, "bad_frames": 0})

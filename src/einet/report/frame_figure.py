@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.figures import pyplot, save_figure
 from ..nuscenes import Frame, NuScenesReader, read_image
 from ..preprocess.cache import CacheConfig, frame_record, rendered_from_record, sparse_to_dense
-from .figures import pyplot, save_figure
 
 
 def frame_figure(reader: NuScenesReader, frame: Frame, out: str | Path) -> Path:

@@ -18,7 +18,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from ..errors import EINetError
-from ..io import atomic_path, write_json
+from ..io import atomic_path, read_json, write_json
 
 
 def _paths(run: Path, epoch: int) -> tuple[Path, Path]:
@@ -50,12 +50,12 @@ def latest_epoch(run: Path) -> int | None:
 def load_checkpoint(run: Path, epoch: int, model, optimizer=None, scheduler=None, expect: dict | None = None) -> dict:
     """Restore into model (and optimiser, schedule, RNGs); refuses another model or preset, naming both."""
     weights, info_path = _paths(run, epoch)
+    info = read_json(info_path, "checkpoint record", "delete this epoch's two files and resume from the one before")
     try:
-        info = msgspec.json.decode(info_path.read_bytes())
         tensors = load_file(str(weights))
-    except FileNotFoundError as err:
-        raise EINetError(f"{err.filename}: checkpoint file missing") from None
-    except (msgspec.DecodeError, OSError, RuntimeError, SafetensorError) as err:
+    except FileNotFoundError:
+        raise EINetError(f"{weights}: checkpoint file missing") from None
+    except (OSError, RuntimeError, SafetensorError) as err:
         raise EINetError(f"{weights}: damaged or truncated checkpoint ({err})") from None
     for key, value in (expect or {}).items():
         value = msgspec.json.decode(msgspec.json.encode(value))  # compare as stored (tuples become lists)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import torch
 import torch.distributed as dist
 
+from ..errors import EINetError
+
 
 @dataclass(frozen=True)
 class Distributed:
@@ -31,7 +33,14 @@ class Distributed:
         local = int(os.environ.get("LOCAL_RANK", "0"))
         if device == "auto":
             device = "cuda" if torch.cuda.is_available() else "cpu"
-        dev = torch.device(f"cuda:{local}" if device == "cuda" else device)
+        try:
+            dev = torch.device(f"cuda:{local}" if device == "cuda" else device)
+        except RuntimeError:
+            raise EINetError(f"--device {device!r}: not a torch device (auto, cpu, cuda or cuda:N)") from None
+        if dev.type == "cuda" and not torch.cuda.is_available():
+            raise EINetError(f"--device {device}: no CUDA GPU is available here; use --device cpu or auto")
+        if dev.type == "cuda" and (dev.index or 0) >= torch.cuda.device_count():
+            raise EINetError(f"--device {device}: this machine has {torch.cuda.device_count()} GPU(s)")
         if dev.type == "cuda":
             torch.cuda.set_device(dev)
         if world > 1 and not dist.is_initialized():

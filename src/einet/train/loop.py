@@ -24,9 +24,8 @@ from ..benchmark.files import load_manifest, load_set
 from ..benchmark.metrics import evaluate_descriptors
 from ..data import FrameLoader, check_same_data, training_tuples
 from ..errors import EINetError
-from ..io import write_json
-from ..models import create_model
-from ..models.base import PlaceModel
+from ..io import atomic_path, read_json, write_json
+from ..models import create_model, model_class
 from ..nuscenes import NuScenesReader
 from .checkpoint import latest_epoch, load_checkpoint, save_checkpoint
 from .config import TrainConfig
@@ -51,11 +50,6 @@ def validate(model, loader: FrameLoader, split: Path, locations=()) -> dict:
     return {f"val_ar@{n}": float(np.average([r[n] for r in results], weights=weights)) for n in results[0]}
 
 
-def trainable(model, name: str) -> None:
-    if type(model).training_loss is PlaceModel.training_loss:
-        raise EINetError(f"model {name!r} is training-free (no loss to train); evaluate it with einet evaluate")
-
-
 def initialise(model, loader: FrameLoader, split: Path, seed: int, device: torch.device | None = None) -> None:
     """Data-dependent initialisation (NetVLAD's k-means) from random database frames of the split."""
     if not model.init_frames:
@@ -66,6 +60,44 @@ def initialise(model, loader: FrameLoader, split: Path, seed: int, device: torch
     picked = [tokens[i] for i in rng.choice(len(tokens), min(model.init_frames, len(tokens)), replace=False)]
     device = device or torch.device("cpu")
     model.initialise(to_device(loader.batch_for(model, picked[i:i + 8]), device) for i in range(0, len(picked), 8))
+
+
+def log_path(run: Path) -> Path:
+    return run / "log.csv"
+
+
+def run_info(run: Path) -> dict:
+    """RUN/run.json: what was trained and how; EINetError naming the file when missing or damaged."""
+    return read_json(run / "run.json", "run record", "it is written by `einet train`; train the run again")
+
+
+# Settings a resumed run may change: more epochs, where it runs, whether it validates (no effect on the weights).
+RESUMABLE = ("epochs", "device", "validate")
+
+
+def check_same_settings(run: Path, meta: dict) -> None:
+    """Refuse to resume with other settings than the run's epochs were trained with, naming each one."""
+    stored = run_info(run)
+    asked = msgspec.json.decode(msgspec.json.encode(meta))
+    changed = [f"{k}: {stored.get(k)!r} -> {asked[k]!r}" for k in ("model", "preset", "overrides")
+               if stored.get(k) != asked[k]]
+    changed += [f"{k}: {stored.get('train', {}).get(k)!r} -> {v!r}" for k, v in asked["train"].items()
+                if k not in (*RESUMABLE, "model", "preset") and stored.get("train", {}).get(k) != v]
+    if changed:
+        raise EINetError(f"{run} was trained with other settings ({'; '.join(changed)}); resume with the same "
+                         "ones, or train into another --out")
+
+
+def _drop_rows_after(path: Path, epoch: int) -> None:
+    """Keep log.csv's rows up to `epoch` (atomically rewritten)."""
+    if not path.exists():
+        return
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    kept = rows[:1] + [r for r in rows[1:] if r and int(r[0]) <= epoch]
+    if len(kept) < len(rows):
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+            csv.writer(f).writerows(kept)
 
 
 def _append_csv(path: Path, row: dict) -> None:
@@ -79,7 +111,7 @@ def _append_csv(path: Path, row: dict) -> None:
 
 def _split_hashes(run: Path, split: Path) -> tuple[str | None, str]:
     """(the content sha256 of the split the run's epochs were trained on, that of `split` now)."""
-    stored = msgspec.json.decode((run / "run.json").read_bytes()).get("split_sha256")
+    stored = run_info(run).get("split_sha256")
     return stored, load_manifest(split)["content_sha256"]
 
 
@@ -102,11 +134,14 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     dist = Distributed.start(cfg.device)
     torch.manual_seed(cfg.seed)
     name = f"{cfg.model}/{cfg.preset}"
+    if model_class(cfg.model).training_free():
+        raise EINetError(f"model {cfg.model!r} is training-free (no loss to train); evaluate it with einet evaluate")
     model = create_model(cfg.model, preset=cfg.preset, **model_overrides)
-    trainable(model, cfg.model)
     manifest = load_manifest(split)
+    # Paths resolved: `einet evaluate` may run from another folder.
     meta = {"model": cfg.model, "preset": cfg.preset, "overrides": model_overrides, "train": cfg.to_dict(),
-            "split": str(split), "split_sha256": manifest["content_sha256"], "cache": str(cache)}
+            "split": str(split.resolve()), "split_sha256": manifest["content_sha256"],
+            "cache": str(Path(cache).resolve())}
     reader = NuScenesReader(dataroot, version)
     check_same_data(reader, split, cache)
     loader = FrameLoader(reader, cache)
@@ -134,6 +169,8 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
         if last is None:
             raise EINetError(f"{run}: nothing to resume (no checkpoints)")
         check_trained_on(run, split)
+        check_same_settings(run, meta)
+        _drop_rows_after(log_path(run), last)  # rows of an epoch that died before its checkpoint
         load_checkpoint(run, last, model, optimizer, scheduler,
                         expect={"model": cfg.model, "preset": cfg.preset, "overrides": model_overrides})
         start = last
@@ -146,7 +183,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     steps = cfg.steps_per_epoch or len(tuples)
     if steps < dist.world:
         raise EINetError(f"{steps} steps per epoch cannot be shared out over {dist.world} processes")
-    log = run / "log.csv"
+    log = log_path(run)
     writer = None
     if dist.main:
         from torch.utils.tensorboard import SummaryWriter

@@ -1,4 +1,4 @@
-"""The paper's baselines in the same framework (shared/DESIGN.md §6): camera NetVLAD and MultiRes-NetVLAD,
+"""The paper's baselines in the same framework (docs/baselines.md): camera NetVLAD and MultiRes-NetVLAD,
 LiDAR OverlapTransformer and CVTNet, fusion AdaFusion and LCPR. Registry names: netvlad, mrnetvlad, ot,
 cvtnet, adafusion, lcpr; presets `paper` (the originals' sizes) and `tiny`."""
 

@@ -1,19 +1,19 @@
 """AdaFusion (Lai et al. 2022): image and voxel CNNs fused late with learned modality weights.
 
-Facts: shared/reference/baselines.md §5a. Image branch: a VGG-like CNN (3x3 convs 64-64-64-128-128, four 2x
-max pools, BatchNorm on the last), in three stages; LiDAR branch: a 3-D CNN on the 72 x 72 x 48 binary
-occupancy grid (`occupancy`; 3x3x3 convs 32-64-128 with BatchNorm, 2x average pools), in three stages. At
-each stage an attention branch reads the detached features: a single-head position self-attention (dk 4,
-dv 16, on a stride 2/2/1 map) and a channel self-attention (1x1 bottleneck to 16); the six maps are resized
-to the last stage, concatenated (96 ch), 1x1 conv to 128 + BN + ReLU + global average pool -> one attention
-code per modality; both codes -> MLP 256-64-32-2 -> sigmoid -> weights (w_img, w_pc). Descriptor =
-cat(w_img * GAP(image features), w_pc * GAP(voxel features)), 256-d, not normalised (as the original).
-Loss: AdaFusion's pairwise margin loss on L1 distances, m = 25, alpha = 1.
-Adaptations: six cameras share the image CNN and are averaged into one image code and one image feature
-(the original reads one camera); each camera is resized to 300 x 400 (the original's input); the voxel grid
-spans +-36 m x +-36 m x -2..8 m (nuScenes streets; NCLT's is +-20 m x 0-5 m). The released forward pools
-detached features, so no gradient reaches the two CNNs; we pool the live features (the CNNs train) and
-keep the attention branch on detached ones; `detach_features=True` reproduces the original.
+Facts from the original code (MetaSLAM/AdaFusion; docs/baselines.md). Image branch: a VGG-like CNN (3x3 convs
+64-64-64-128-128, four 2x max pools, BatchNorm on the last), in three stages; LiDAR branch: a 3-D CNN on the 72
+x 72 x 48 binary occupancy grid (`occupancy`; 3x3x3 convs 32-64-128 with BatchNorm, 2x average pools), in three
+stages. At each stage an attention branch reads the detached features: a single-head position self-attention (dk
+4, dv 16, on a stride 2/2/1 map) and a channel self-attention (1x1 bottleneck to 16); the six maps are resized
+to the last stage, concatenated (96 ch), 1x1 conv to 128 + BN + ReLU + global average pool -> one attention code
+per modality; both codes -> MLP 256-64-32-2 -> sigmoid -> weights (w_img, w_pc). Descriptor = cat(w_img *
+GAP(image features), w_pc * GAP(voxel features)), 256-d, not normalised (as the original). Loss: AdaFusion's
+pairwise margin loss on L1 distances, m = 25, alpha = 1. Adaptations: six cameras share the image CNN and are
+averaged into one image code and one image feature (the original reads one camera); each camera is resized to
+300 x 400 (the original's input); the voxel grid spans +-36 m x +-36 m x -2..8 m (nuScenes streets; NCLT's is
++-20 m x 0-5 m). The released forward pools detached features, so no gradient reaches the two CNNs; we pool the
+live features (the CNNs train) and keep the attention branch on detached ones; `detach_features=True` reproduces
+the original.
 """
 
 from __future__ import annotations
@@ -115,6 +115,8 @@ class Branch(nn.Module):
 
 
 class AdaFusion(PlaceModel):
+    modality = "L+C"
+    presets = tuple(PRESETS)
     required_inputs = ("images", "occupancy")
     descriptor_norm = None
     original = {"descriptor_dim": 256}

@@ -1,15 +1,15 @@
 """CVTNet (Ma et al. 2023): range and polar-BEV views of the LiDAR scan, a cross transformer between them.
 
-Facts: shared/reference/baselines.md §2. Input `range_bev` (B, 10, 32, 1056): 5 multi-layer range images and
-5 polar BEV height layers sharing the range image's yaw columns (`einet.preprocess.baseline_inputs`). Each
-view has its own encoder (not shared): the 32-row OT convolutions, 1x1 conv to 128, one transformer layer (4
-heads, feed-forward 1024), cat -> 256. Both token sentences go through the cross transformer (2 stages in
-both directions, keys/values from the original views) -> fused tokens (2 x 1056, 512 ch) -> NetVLADLoupe
-(64 clusters) -> 256; each view also gets a NetVLADLoupe -> 256. Descriptor = cat(range, fused, BEV), each
-part L2-normalised: 768-d of norm sqrt(3), as the original (not re-normalised). As in the released code the
-two side branches share one NetVLADLoupe (its `net_vlad_bev` is built but never called); `share_side_vlad
-=False` gives each view its own. Loss: OT's lazy triplet, margin 0.5. Adaptation: 1056 columns, nuScenes'
-+10/-30 degree field of view.
+Facts from the original code (BIT-MJY/CVTNet; docs/baselines.md). Input `range_bev` (B, 10, 32, 1056): 5
+multi-layer range images and 5 polar BEV height layers sharing the range image's yaw columns
+(`einet.preprocess.baseline_inputs`). Each view has its own encoder (not shared): the 32-row OT convolutions,
+1x1 conv to 128, one transformer layer (4 heads, feed-forward 1024), cat -> 256. Both token sentences go through
+the cross transformer (2 stages in both directions, keys/values from the original views) -> fused tokens (2 x
+1056, 512 ch) -> NetVLADLoupe (64 clusters) -> 256; each view also gets a NetVLADLoupe -> 256. Descriptor =
+cat(range, fused, BEV), each part L2-normalised: 768-d of norm sqrt(3), as the original (not re-normalised). As
+in the released code the two side branches share one NetVLADLoupe (its `net_vlad_bev` is built but never
+called); `share_side_vlad =False` gives each view its own. Loss: OT's lazy triplet, margin 0.5. Adaptation: 1056
+columns, nuScenes' +10/-30 degree field of view.
 """
 
 from __future__ import annotations
@@ -52,6 +52,8 @@ PRESETS = {"paper": CVTNetConfig(),
 
 
 class CVTNet(PlaceModel):
+    modality = "L"
+    presets = tuple(PRESETS)
     required_inputs = ("range_bev",)
     descriptor_norm = math.sqrt(3)
     original = {"descriptor_dim": 768}

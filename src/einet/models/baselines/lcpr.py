@@ -1,15 +1,15 @@
 """LCPR (Zhou et al. 2024): multi-scale attention fusion of six camera images and a LiDAR range image.
 
-Facts: shared/reference/baselines.md §3.3. Image branch: ResNet-18 shared over the six cameras (256 x 704
-each, clockwise from CAM_FRONT); LiDAR branch: a 1x1 conv 1 -> 64 on the range image (32 x 1056) and its
-own copy of ResNet-18's layer2-4. After the stem + layer1 / the 1x1 conv and after layers 2, 3 and 4, a
-fusion block joins both: the six image maps as one panorama, each modality collapsed over height by a
-VertConv, the image and LiDAR column sequences concatenated and mixed by one multi-head self-attention
-(4 heads, residual, no FFN, no norm, no positional encoding), the result broadcast over height and added
-back to each branch. Head: a VertConv 512 -> 256 per modality, a NetVLADLoupe each (32 clusters -> 128,
-gated, BatchNorm), concatenated, ECA channel attention, L2 -> 256-d. Loss: LCPR's triplet margin loss
-(plain L2, the feature-closest positive, mean over negatives, margin 0.5); its online hard-negative mining
-is replaced by the split's pre-sampled tuples, which every model here trains on.
+Facts from the original code (ZhouZijie77/LCPR, `modules/LCPR.py`; docs/baselines.md). Image branch: ResNet-18
+shared over the six cameras (256 x 704 each, clockwise from CAM_FRONT); LiDAR branch: a 1x1 conv 1 -> 64 on the
+range image (32 x 1056) and its own copy of ResNet-18's layer2-4. After the stem + layer1 / the 1x1 conv and
+after layers 2, 3 and 4, a fusion block joins both: the six image maps as one panorama, each modality collapsed
+over height by a VertConv, the image and LiDAR column sequences concatenated and mixed by one multi-head
+self-attention (4 heads, residual, no FFN, no norm, no positional encoding), the result broadcast over height
+and added back to each branch. Head: a VertConv 512 -> 256 per modality, a NetVLADLoupe each (32 clusters ->
+128, gated, BatchNorm), concatenated, ECA channel attention, L2 -> 256-d. Loss: LCPR's triplet margin loss
+(plain L2, the feature-closest positive, mean over negatives, margin 0.5); its online hard-negative mining is
+replaced by the split's pre-sampled tuples, which every model here trains on.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import torch
 from torch import nn
 
 from ..base import PlaceModel
-from ..layers.backbones import torchvision_backbone
+from ..layers.backbones import resnet_channels, torchvision_backbone
 from ..layers.netvlad import NetVLADLoupe
 from ..layers.overlap import pool_columns
 from ..losses import split_tuples, triplet_margin_loss
@@ -34,6 +34,7 @@ class LCPRConfig:
     image_height: int = 256
     image_width: int = 704
     pretrained: bool | str = False  # True / a path: ImageNet ResNet-18 (the original's initialisation)
+    encoder: str = "resnet18"  # the CPU preset: resnet10_half (one block per stage, half the widths)
     column_pool: int = 1
     heads: int = 4
     head_dim: int = 256
@@ -44,7 +45,11 @@ class LCPRConfig:
 
 PRESETS = {"paper": LCPRConfig(),
            "tiny": LCPRConfig(image_height=64, image_width=176, column_pool=4, head_dim=64, clusters=8,
-                              branch_dim=32)}
+                              branch_dim=32),
+           # Trains on a CPU in the learning benchmark (benchmarks/train_step.py: over 5x cheaper a step than
+           # tiny): 96 x 32 images, ResNet-10 at half ResNet-18's widths, 132 range-image columns.
+           "cpu": LCPRConfig(image_height=32, image_width=96, encoder="resnet10_half", column_pool=8, head_dim=64,
+                             clusters=8, branch_dim=32)}
 
 
 def _conv1d_bn(c_in: int, c_out: int, k: int = 1) -> nn.Sequential:
@@ -103,20 +108,23 @@ class ECA(nn.Module):
 
 
 class LCPR(PlaceModel):
+    modality = "L+C"
+    presets = tuple(PRESETS)
     required_inputs = ("images", "lidar_range")
     original = {"descriptor_dim": 256}
 
     def __init__(self, cfg: LCPRConfig, views: int = 6):
         super().__init__()
         self.cfg, self.views = cfg, views
-        resnet = torchvision_backbone("resnet18", cfg.pretrained)
+        resnet = torchvision_backbone(cfg.encoder, cfg.pretrained)
         self.image_stem = nn.Sequential(resnet.conv1, resnet.bn1, resnet.relu, resnet.maxpool, resnet.layer1)
         self.image_layers = nn.ModuleList([resnet.layer2, resnet.layer3, resnet.layer4])
-        self.lidar_stem = nn.Conv2d(1, 64, 1)
+        channels = resnet_channels(resnet)  # 64, 64, 128, 256, 512 for ResNet-18
+        self.lidar_stem = nn.Conv2d(1, channels[1], 1)
         self.lidar_layers = copy.deepcopy(self.image_layers)  # starts from the same weights, not shared
-        self.fusions = nn.ModuleList([FusionBlock(c, cfg.heads) for c in (64, 128, 256, 512)])
-        self.image_head = VertConv(512, cfg.head_dim, cfg.head_dim)
-        self.lidar_head = VertConv(512, cfg.head_dim, cfg.head_dim)
+        self.fusions = nn.ModuleList([FusionBlock(c, cfg.heads) for c in channels[1:]])
+        self.image_head = VertConv(channels[-1], cfg.head_dim, cfg.head_dim)
+        self.lidar_head = VertConv(channels[-1], cfg.head_dim, cfg.head_dim)
         self.image_vlad = NetVLADLoupe(cfg.head_dim, cfg.clusters, cfg.branch_dim, add_batch_norm=True)
         self.lidar_vlad = NetVLADLoupe(cfg.head_dim, cfg.clusters, cfg.branch_dim, add_batch_norm=True)
         self.eca = ECA()

@@ -1,14 +1,15 @@
 """NetVLAD (Arandjelović et al. 2016) and MultiRes-NetVLAD (Khaliq et al. 2022) over six cameras.
 
-Facts: shared/reference/baselines.md §6. Encoder: VGG16 up to conv5_3 (512 channels, no final ReLU and pool),
-shared over the six images; with ImageNet weights only the last layers train (conv5 for NetVLAD, conv4_1
-onwards for MultiRes-NetVLAD), as the originals. Adaptation to six cameras (shared/DESIGN.md §6): the local
-features of all six views form one set, pooled by one NetVLAD (64 clusters) -> 64 x 512 = 32768-d, unit norm.
-MultiRes-NetVLAD runs the same encoder on strided subsamplings of each image (scales 1, 2, 4: its L = 3
-setting) and pools the features of all scales together. Centroids come from k-means (faiss) on 100 local
-descriptors per training frame, as the originals' cluster step (`initialise`). Loss: the originals' triplet
-margin loss, plain L2, margin sqrt(0.1), the feature-closest positive, averaged over negatives. Images: the
-cameras resized to 256 x 704 (LCPR's input) instead of Pittsburgh's 640 x 480; no WPCA.
+Facts from Nanne/pytorch-NetVlad and Ahmedest61/MultiRes-NetVLAD (docs/baselines.md). Encoder: VGG16 up to
+conv5_3 (512 channels, no final ReLU and pool), shared over the six images; with ImageNet weights only the last
+layers train (conv5 for NetVLAD, conv4_1 onwards for MultiRes-NetVLAD), as the originals. Adaptation to six
+cameras (docs/baselines.md): the local features of all six views form one set, pooled by one NetVLAD (64
+clusters) -> 64 x 512 = 32768-d, unit norm. MultiRes-NetVLAD runs the same encoder on strided subsamplings of
+each image (scales 1, 2, 4: its L = 3 setting) and pools the features of all scales together. Centroids come
+from k-means (faiss) on 100 local descriptors per training frame, as the originals' cluster step (`initialise`).
+Loss: the originals' triplet margin loss, plain L2, margin sqrt(0.1), the feature-closest positive, averaged
+over negatives. Images: the cameras resized to 256 x 704 (LCPR's input) instead of Pittsburgh's 640 x 480; no
+WPCA.
 """
 
 from __future__ import annotations
@@ -51,6 +52,8 @@ MR_PRESETS = {"paper": NetVLADConfig(scales=(1, 2, 4), trainable_layers=12),
 
 
 class CameraNetVLAD(PlaceModel):
+    modality = "C"
+    presets = tuple(PRESETS)
     required_inputs = ("images",)
     original = {"descriptor_dim": 64 * 512}
 

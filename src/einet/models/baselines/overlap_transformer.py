@@ -1,12 +1,12 @@
 """OverlapTransformer (OT, Ma et al. 2022) with the CVTNet encoder for 32-beam input, as the paper ran it.
 
-Facts: shared/reference/baselines.md §1. The range image (channel 0 of `lidar_range`, 32 x 1056, -1 where
-empty, raw metres as LCPR feeds nuScenes) goes through the 32-row height-collapsing convolutions of OT's
-Haomo variant, a 1x1 conv to 256, one transformer encoder layer (4 heads, feed-forward 1024, no positional
-encoding), cat(conv, transformer) widened to 1024 and L2-normalised, then NetVLADLoupe (64 clusters, gated,
-no BatchNorm) -> 256-d, L2-normalised. Loss: OT's lazy triplet (squared L2, hardest positive, summed over
-negatives, margin 0.5). Adaptations to nuScenes: 1056 columns instead of 900 (our range image), and the
-unused layers of the released code (BN, a 29.5 M-parameter Linear) are left out.
+Facts from the original code (haomo-ai/OverlapTransformer; docs/baselines.md). The range image (channel 0 of
+`lidar_range`, 32 x 1056, -1 where empty, raw metres as LCPR feeds nuScenes) goes through the 32-row
+height-collapsing convolutions of OT's Haomo variant, a 1x1 conv to 256, one transformer encoder layer (4 heads,
+feed-forward 1024, no positional encoding), cat(conv, transformer) widened to 1024 and L2-normalised, then
+NetVLADLoupe (64 clusters, gated, no BatchNorm) -> 256-d, L2-normalised. Loss: OT's lazy triplet (squared L2,
+hardest positive, summed over negatives, margin 0.5). Adaptations to nuScenes: 1056 columns instead of 900 (our
+range image), and the unused layers of the released code (BN, a 29.5 M-parameter Linear) are left out.
 """
 
 from __future__ import annotations
@@ -42,6 +42,8 @@ PRESETS = {"paper": OTConfig(),
 
 
 class OverlapTransformer(PlaceModel):
+    modality = "L"
+    presets = tuple(PRESETS)
     required_inputs = ("lidar_range",)
     original = {"descriptor_dim": 256, "note": "released code also holds ~29.5 M unused Linear parameters"}
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ..layers.backbones import torchvision_backbone
+from ..layers.backbones import resnet_channels, torchvision_backbone
 from .config import EINetConfig
 
 
@@ -68,7 +68,8 @@ class CameraBranch(nn.Module):
         self.stem = nn.Sequential(resnet.conv1, resnet.bn1, resnet.relu)
         self.pool = resnet.maxpool
         self.layers = nn.ModuleList([resnet.layer1, resnet.layer2, resnet.layer3, resnet.layer4])
-        channels = [64, 64, 128, 256, 512]
+        channels = resnet_channels(resnet)
+        self.channels = channels
         self.cross_view = nn.ModuleList([CrossViewBlocks(c, views, cfg.cvt_grid, cfg.cvt_blocks, cfg.cvt_heads)
                                          for c in channels[1:]])
         self.decoder = DepthDecoder(channels, cfg.decoder_channels)

@@ -1,4 +1,4 @@
-"""EINet sizes: the `paper` preset (shared/DESIGN.md §5) and a `tiny` one with the same structure."""
+"""EINet sizes: the `paper` preset (docs/architecture.md) and a `tiny` one with the same structure."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 from ...errors import EINetError
 from ..presets import preset_config
+
+ENCODERS = ("resnet10_half", "resnet10", "resnet18", "resnet34")
 
 
 @dataclass(frozen=True)
@@ -38,8 +40,8 @@ class EINetConfig:
     negative_reduction: str = "sum"  # lazy triplet: "sum" over negatives (OT's code) or "max"
 
     def __post_init__(self):
-        if self.encoder not in ("resnet18", "resnet34"):
-            raise EINetError(f"EINet config: 'encoder' must be resnet18 or resnet34, got {self.encoder!r}")
+        if self.encoder not in ENCODERS:
+            raise EINetError(f"EINet config: 'encoder' must be one of {', '.join(ENCODERS)}, got {self.encoder!r}")
         if self.image_height % 32 or self.image_width % 32:
             raise EINetError("EINet config: 'image_height' and 'image_width' must be multiples of 32 "
                              f"(the encoder's stride), got {self.image_height} x {self.image_width}")
@@ -53,6 +55,13 @@ PRESETS = {
                         cvt_heads=2, decoder_channels=(8, 16, 32, 64, 128), pseudo_range_height=64,
                         column_pool=4, d_model=64, ot_heads=2, ot_feedforward=128, cross_heads=2, clusters=8,
                         descriptor_dim=64),
+    # Trains on a CPU in the learning benchmark (benchmarks/train_step.py: over 5x cheaper a step than tiny):
+    # every module of the paper's structure, with 96 x 64 images, a ResNet-10 encoder at half ResNet-18's
+    # widths (one basic block per stage), a lighter decoder, a 32-row pseudo range image and 132 columns.
+    "cpu": EINetConfig(image_height=64, image_width=96, encoder="resnet10_half", cvt_grid=(2, 3), cvt_blocks=1,
+                       cvt_heads=2, decoder_channels=(4, 8, 16, 32, 64), pseudo_range_height=32,
+                       column_pool=8, d_model=64, ot_heads=2, ot_feedforward=128, cross_heads=2, clusters=8,
+                       descriptor_dim=64),
 }
 
 

@@ -10,20 +10,22 @@ from __future__ import annotations
 
 import torch
 
-from ...geometry.projection import RangeImageSpec
-from ...preprocess.pseudo import pseudo_depth_range_image
+from ...geometry import RangeImageSpec
 from ..base import PlaceModel
 from ..layers.overlap import OverlapModule, pool_columns
 from .camera import CameraBranch
-from .config import EINetConfig
+from .config import PRESETS, EINetConfig
 from .fusion import CrossModalTransformer
 from .loss import einet_loss
 from .posenet import PoseNet
+from .pseudo_depth import PseudoDepthProjection
 
 
 class EINet(PlaceModel):
+    modality = "L+C"
+    presets = tuple(PRESETS)
     required_inputs = ("images", "lidar_range", "calib", "sparse_depth")
-    original = {"note": "not released by its authors; sizes from the paper (shared/DESIGN.md §5)",
+    original = {"note": "not released by its authors; sizes from the paper (docs/architecture.md)",
                 "descriptor_dim": 256}
 
     def __init__(self, cfg: EINetConfig):
@@ -31,19 +33,19 @@ class EINet(PlaceModel):
         self.cfg = cfg
         self.camera = CameraBranch(cfg)
         self.pseudo_spec = RangeImageSpec(height=cfg.pseudo_range_height, width=cfg.range_width)
+        self.pseudo_depth = PseudoDepthProjection(self.pseudo_spec)
         lidar_channels = 5 if cfg.appearance else 1
         self.ot_camera = OverlapModule(cfg.pseudo_range_height, 1, cfg.d_model, cfg.ot_heads, cfg.ot_feedforward)
         self.ot_lidar = OverlapModule(cfg.lidar_height, lidar_channels, cfg.d_model, cfg.ot_heads,
                                       cfg.ot_feedforward)
         self.fusion = CrossModalTransformer(cfg.d_model, cfg.cross_heads, cfg.cross_blocks, cfg.clusters,
                                             cfg.descriptor_dim)
-        self.posenet = PoseNet()
+        self.posenet = PoseNet(self.camera.channels[-1])
 
     def forward(self, batch: dict) -> dict:
         camera = self.camera(batch["images"])
         calib = batch["calib"]
-        pseudo = pseudo_depth_range_image(camera["depth"], calib["intrinsics"], calib["cam_to_lidar"],
-                                          self.pseudo_spec)
+        pseudo = self.pseudo_depth(camera["depth"], calib["intrinsics"], calib["cam_to_lidar"])
         lidar = batch["lidar_range"] if self.cfg.appearance else batch["lidar_range"][:, :1]
         tokens_c = self.ot_camera(pool_columns(pseudo, self.cfg.column_pool))
         tokens_l = self.ot_lidar(pool_columns(lidar, self.cfg.column_pool))

@@ -1,4 +1,4 @@
-"""CVTNet's cross transformer (shared/reference/baselines.md §2.3), used by CVTNet and by EINet's fusion.
+"""CVTNet's cross transformer (BIT-MJY/CVTNet, `CVTNet.forward`), used by CVTNet and by EINet's fusion.
 
 Both token sentences are L2-normalised and pass through one shared LayerNorm; stacked cross blocks run in
 both directions, each with queries from one stream and keys/values from the *original* tokens of the other

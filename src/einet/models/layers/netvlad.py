@@ -1,5 +1,5 @@
-"""NetVLAD, in the two forms the baselines use (facts: shared/reference/baselines.md §0 and §6a). Written
-from those descriptions, not copied.
+"""NetVLAD, in the two forms the baselines use (facts from PointNetVLAD's NetVLADLoupe and
+Nanne/pytorch-NetVlad). Written from those descriptions, not copied.
 
 - `NetVLAD` (Arandjelović et al., as Nanne's pytorch-NetVlad): L2-normalised local descriptors, soft
   assignment by a 1x1 linear map (no bias, "v1"), residuals to learned centroids, intra- and global L2

@@ -2,7 +2,7 @@
 
 Convolutions with kernels (k, 1) and strides (s, 1) collapse the height of a range image to 1 while every
 column stays its own feature, then a 1x1 conv to d_model and one transformer encoder layer without
-positional encoding turn the W columns into a sentence of W tokens (OT facts: baselines.md §1.2-1.4).
+positional encoding turn the W columns into a sentence of W tokens (facts from haomo-ai/OverlapTransformer).
 For 32 rows the stack is OT's 32-beam (Haomo) variant, the CVTNet encoder; for other heights (the
 352-row pseudo range image) we stack (3, 1) convolutions of stride 2 until one row is left (our choice).
 BatchNorm is left out as in OT, whose BN layers are never called.

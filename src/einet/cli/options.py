@@ -1,0 +1,52 @@
+"""Command-line options made from the config dataclasses, so that each default and its type live in one place.
+
+`add_config_options(parser, Config, helps)` adds `--field-name` for every field named in `helps`, with the
+field's type and the default of `Config()` (or of a given instance); `config_from_args` builds the config
+back from the parsed options. Lists take one syntax everywhere: comma-separated values.
+"""
+
+from __future__ import annotations
+
+import argparse
+import typing
+from dataclasses import replace
+
+
+def comma_list(item_type=str):
+    """An argparse type: 'a,b,c' -> ('a', 'b', 'c') of `item_type`."""
+
+    def parse(text: str) -> tuple:
+        try:
+            return tuple(item_type(x) for x in text.split(",") if x.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of {item_type.__name__}"
+                                             ) from None
+
+    parse.__name__ = f"comma-separated {item_type.__name__} list"
+    return parse
+
+
+def add_config_options(parser, cls, helps: dict[str, str], base=None, choices: dict | None = None,
+                       names: dict | None = None) -> None:
+    """One option per field in `helps` (field -> help text); `names` renames an option (field -> name)."""
+    base = cls() if base is None else base
+    hints = typing.get_type_hints(cls)
+    for field, text in helps.items():
+        default, kind = getattr(base, field), hints[field]
+        option = "--" + (names or {}).get(field, field).replace("_", "-")
+        if kind is bool:
+            parser.add_argument(option, dest=field, action=argparse.BooleanOptionalAction, default=default,
+                                help=f"{text} (default: {'on' if default else 'off'})")
+        elif typing.get_origin(kind) is tuple:
+            item = typing.get_args(kind)[0]
+            parser.add_argument(option, dest=field, type=comma_list(item), default=default, metavar="A,B,...",
+                                help=f"{text} (comma-separated; default: {','.join(map(str, default)) or 'all'})")
+        else:
+            parser.add_argument(option, dest=field, type=kind, default=default, choices=(choices or {}).get(field),
+                                help=f"{text} (default: {default})")
+
+
+def config_from_args(cls, args, helps: dict[str, str], base=None, **fixed):
+    """The config of the parsed options: `base` (or the defaults) with every option of `helps` applied."""
+    base = cls() if base is None else base
+    return replace(base, **{field: getattr(args, field) for field in helps}, **fixed)

@@ -1,0 +1,79 @@
+"""The command line's options: help on every one, defaults from the config dataclasses, one list syntax, and
+--version meaning the table folder in every subcommand."""
+
+import argparse
+
+import pytest
+
+from einet.benchmark.config import SplitConfig
+from einet.cli import build_parser, main
+from einet.cli.benchmark import SPLIT_HELP
+from einet.cli.experiments import EXPERIMENT_HELP, RECIPE
+from einet.cli.options import config_from_args
+from einet.cli.train import TRAIN_HELP
+from einet.experiments.config import ExperimentConfig
+from einet.train.config import TrainConfig
+
+
+def subcommand_parsers(parser, path=()):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from subcommand_parsers(sub, path + (name,))
+    if path:
+        yield path, parser
+
+
+def test_every_option_of_every_subcommand_has_help():
+    missing = [f"{' '.join(path)} {action.option_strings[0]}" for path, parser in subcommand_parsers(build_parser())
+               for action in parser._actions if action.option_strings and not action.help]
+    assert not missing, missing
+
+
+def parse(*argv):
+    return build_parser().parse_args(list(argv))
+
+
+def test_defaults_come_from_the_configs():
+    args = parse("train", "--dataroot", "d", "--split", "s", "--cache", "c", "--out", "o")
+    assert config_from_args(TrainConfig, args, TRAIN_HELP) == TrainConfig()
+    args = parse("benchmark", "build", "--dataroot", "d", "--out", "o")
+    assert config_from_args(SplitConfig, args, SPLIT_HELP) == SplitConfig()
+    args = parse("experiments", "--dataroot", "d", "--out", "o")
+    base = ExperimentConfig()
+    recipe = config_from_args(TrainConfig, args, {k: TRAIN_HELP[k] for k in RECIPE}, base=base.train)
+    assert config_from_args(ExperimentConfig, args, EXPERIMENT_HELP, train=recipe) == base
+
+
+def test_lists_are_comma_separated_and_booleans_switch_both_ways():
+    args = parse("train", "--dataroot", "d", "--split", "s", "--cache", "c", "--out", "o",
+                 "--locations", "boston-seaport,singapore-onenorth", "--no-validate", "--no-amp")
+    cfg = config_from_args(TrainConfig, args, TRAIN_HELP)
+    assert cfg.locations == ("boston-seaport", "singapore-onenorth") and not cfg.validate and not cfg.amp
+    args = parse("benchmark", "build", "--dataroot", "d", "--out", "o", "--locations", "boston-seaport")
+    assert args.locations == ("boston-seaport",)
+    assert parse("benchmark", "evaluate", "--split", "s", "--descriptors", "x.npz", "--n", "1,3").n == (1, 3)
+    with pytest.raises(SystemExit):
+        parse("benchmark", "evaluate", "--split", "s", "--descriptors", "x.npz", "--n", "1,x")
+
+
+def test_version_is_the_table_folder_and_is_inferred(micro_world, tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert "einet" in capsys.readouterr().out  # the program's version at the top level
+    assert main(["info", "--dataroot", str(micro_world)]) == 0  # its only v1.0-* folder
+    assert main(["info", "--dataroot", str(micro_world), "--version", "v1.0-mini"]) == 2
+    assert "v1.0-mini" in capsys.readouterr().err
+    (tmp_path / "v1.0-a").mkdir()
+    (tmp_path / "v1.0-b").mkdir()
+    assert main(["info", "--dataroot", str(tmp_path)]) == 2
+    assert "several table folders (v1.0-a, v1.0-b)" in capsys.readouterr().err
+
+
+def test_the_parser_does_not_import_torch():
+    """`einet --help` and every subcommand's parser stay quick: torch loads only when a command needs it."""
+    import subprocess
+    import sys
+
+    code = "import sys; from einet.cli import build_parser; build_parser(); print('torch' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
