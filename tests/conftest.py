@@ -25,6 +25,17 @@ def micro_world(tmp_path_factory):
     return root
 
 
+@pytest.fixture(scope="session")
+def micro_split(micro_world, tmp_path_factory):
+    """The micro world's supervised split (paper protocol) of boston-seaport."""
+    from einet.cli import main
+
+    out = tmp_path_factory.mktemp("micro-split") / "s"
+    assert main(["benchmark", "build", "--dataroot", str(micro_world), "--locations", "boston-seaport",
+                 "--out", str(out)]) == 0
+    return out
+
+
 @pytest.fixture()
 def micro_tables(tmp_path_factory):
     """A fresh metadata-only micro world whose tables a test may corrupt."""

@@ -44,12 +44,9 @@ def error_of(argv, capsys) -> str:
     return err
 
 
-@pytest.fixture(scope="module")
-def split(micro_world, tmp_path_factory):
-    out = tmp_path_factory.mktemp("split") / "s"
-    assert main(["benchmark", "build", "--dataroot", str(micro_world), "--locations", "boston-seaport",
-                 "--out", str(out)]) == 0
-    return out
+@pytest.fixture()
+def split(micro_split):
+    return micro_split
 
 
 # 1. A sample token must never become a path outside the cache.
@@ -101,9 +98,9 @@ def test_an_interrupted_cache_refuses_other_settings(micro_world, split, tmp_pat
 # 3. Tracebacks where a user made a mistake.
 
 @pytest.fixture(scope="module")
-def cache(micro_world, split, tmp_path_factory):
+def cache(micro_world, micro_split, tmp_path_factory):
     out = tmp_path_factory.mktemp("cache") / "c"
-    preprocess(micro_world, VERSION, split, out, CacheConfig(64, 96), workers=1, progress=False)
+    preprocess(micro_world, VERSION, micro_split, out, CacheConfig(64, 96), workers=1, progress=False)
     return out
 
 

@@ -22,12 +22,9 @@ from einet.preprocess.run import preprocess, split_tokens
 SMALL = CacheConfig(image_height=88, image_width=160)
 
 
-@pytest.fixture(scope="module")
-def split(micro_world, tmp_path_factory):
-    out = tmp_path_factory.mktemp("split") / "s"
-    assert main(["benchmark", "build", "--dataroot", str(micro_world), "--locations", "boston-seaport",
-                 "--out", str(out)]) == 0
-    return out
+@pytest.fixture()
+def split(micro_split):
+    return micro_split
 
 
 def test_cache_holds_what_the_geometry_computes(micro_world, split, tmp_path):
