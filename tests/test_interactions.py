@@ -270,3 +270,29 @@ def test_occupancy_grid():
     grid = occupancy_grid(np.array([[0.0, 10, 0], [0.1, 10.1, 0.05], [0, 100, 0], [-35.9, 35.9, 7.9]]))
     assert grid.shape == (72, 72, 48) and grid.dtype == np.uint8
     assert grid.sum() == 2  # two points share a voxel, one is outside the grid
+
+
+def test_geometry_stays_float32_under_bfloat16_autocast():
+    """Under bf16 autocast (as training on a GPU runs), the pseudo range image, PoseNet's pose composition and
+    the reprojection are the float32 ones: a bf16 matrix product would move points by centimetres."""
+    from einet.models.einet.posenet import PoseNet
+    from einet.models.losses import reprojection_loss
+
+    gen = torch.Generator().manual_seed(0)
+    depth = torch.rand(1, 2, 24, 40, generator=gen) * 30 + 1
+    k = torch.tensor([[20.0, 0, 20], [0, 20, 12], [0, 0, 1]]).repeat(1, 2, 1, 1)
+    cam_to_lidar = torch.tensor(CAM_TO_LIDAR, dtype=torch.float32).repeat(1, 2, 1, 1)
+    cam_to_lidar[0, 1, :3, 3] = torch.tensor([0.3, 1.7, -0.2])
+    plain = pseudo_depth_range_image(depth, k, cam_to_lidar)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        mixed = pseudo_depth_range_image(depth, k, cam_to_lidar)
+        posenet = PoseNet(8, 8)
+        features = torch.rand(2, 6, 8, 3, 4, generator=gen)
+        lidar_to_ego = torch.eye(4).repeat(2, 1, 1)
+        lidar_to_ego[:, :3, 3] = torch.tensor([0.9, 0.0, 1.8])
+        motion = posenet(features, features, lidar_to_ego)
+        ranges = torch.rand(2, 32, 1056, generator=gen) * 40
+        loss = reprojection_loss(ranges, ranges, motion)
+    assert mixed.dtype == torch.float32 and torch.equal(mixed, plain)
+    assert motion.dtype == torch.float32 and loss.dtype == torch.float32
+    assert torch.allclose(motion, posenet(features, features, lidar_to_ego), atol=1e-3)  # convs in bf16 only

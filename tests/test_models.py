@@ -134,3 +134,17 @@ def test_summary_prints_paper_sizes_beside_the_originals(capsys):
         # VGG16 to conv5_3 (14,714,688) + NetVLAD 2 x 64 x 512: the original's layers exactly
         assert total == params if params else total > 1e5
     assert math.isclose(create_model("cvtnet").descriptor_norm, math.sqrt(3))
+
+
+def test_forward_names_a_missing_input_and_einet_reads_sparse_depth_only_to_train():
+    from einet.errors import EINetError
+
+    model = tiny("einet")
+    batch = example_batch(model, 1)
+    assert "sparse_depth" not in model.required_inputs and model.training_inputs == ("sparse_depth",)
+    model.eval()(batch)  # inference needs no depth targets
+    del batch["calib"]
+    with pytest.raises(EINetError, match=r"EINet needs batch key\(s\) \['calib'\]"):
+        model(batch)
+    with pytest.raises(EINetError, match="takes a batch dict"):
+        model(torch.zeros(1))

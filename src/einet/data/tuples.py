@@ -45,12 +45,15 @@ class FrameLoader:
     def check_model(self, model, name: str) -> None:
         """Refuse a model whose camera geometry needs another working resolution than the cache's."""
         size = model.image_size
-        if any(k in model.required_inputs for k in CACHE_SIZED) and size != (self.width, self.height):
+        keys = (*model.required_inputs, *model.training_inputs)
+        if any(k in keys for k in CACHE_SIZED) and size != (self.width, self.height):
             raise EINetError(f"{self.cache} holds {self.width}x{self.height} inputs, but {name} works at "
                              f"{size[0]}x{size[1]}: run einet preprocess --image-size {size[0]}x{size[1]}")
 
-    def batch_for(self, model, tokens: list[str]) -> dict:
-        return self.batch(tokens, model.required_inputs, model.image_size)
+    def batch_for(self, model, tokens: list[str], training: bool = False) -> dict:
+        """What the model reads, and with `training` what its loss reads too."""
+        keys = (*model.required_inputs, *(model.training_inputs if training else ()))
+        return self.batch(tokens, keys, model.image_size)
 
     def batch(self, tokens: list[str], keys=DEFAULT_KEYS, image_size: tuple[int, int] | None = None) -> dict:
         """The batch keys asked for; images resized to `image_size` (width, height), by default the cache's."""

@@ -18,6 +18,7 @@ from .projection import (
 from .range_image import image_of_winners, nearest_per_pixel, range_image, range_image_winners
 from .transforms import (
     compose,
+    float32_geometry,
     invert_transform,
     make_transform,
     matrix_to_quat,
@@ -26,7 +27,8 @@ from .transforms import (
 )
 
 __all__ = [
-    "compose", "invert_transform", "make_transform", "matrix_to_quat", "quat_to_matrix", "transform_points",
+    "compose", "float32_geometry", "invert_transform", "make_transform", "matrix_to_quat", "quat_to_matrix",
+    "transform_points",
     "LIDAR_RANGE_SPEC", "PSEUDO_RANGE_SPEC", "RangeImageSpec", "back_project", "pinhole_project",
     "range_image_to_points", "spherical_project", "image_of_winners", "nearest_per_pixel", "range_image",
     "range_image_winners",

@@ -89,3 +89,11 @@ def transform_points(t, points):
     if points.shape[-1] == 3:
         return xyz
     return xp.concat([xyz, points[..., 3:]], axis=-1)
+
+
+def float32_geometry(tensor):
+    """A context in which torch's autocast is off on `tensor`'s device: geometry (projections, poses) stays in
+    float32 under bfloat16 training, where a bf16 matrix product would move points by centimetres per metre."""
+    import torch
+
+    return torch.autocast(tensor.device.type, enabled=False)

@@ -1,7 +1,8 @@
 """What every registered model declares, so that one loader, one training loop and one evaluation serve all.
 
-- `required_inputs`: the batch keys forward and the training loss read (docs/architecture.md, and
-  `einet.data.FrameLoader`): images, lidar_range, sparse_depth, calib, points, range_bev, occupancy;
+- `required_inputs`: the batch keys forward reads (docs/architecture.md, and `einet.data.FrameLoader`):
+  images, lidar_range, sparse_depth, calib, points, range_bev, occupancy; forward refuses a batch without
+  one of them, naming it; `training_inputs`: the keys the training loss reads besides (EINet's sparse depth);
 - `image_size`: (width, height) the camera images are resized to, or None for LiDAR-only models;
 - `descriptor_norm`: the L2 norm of every descriptor (1 for most; CVTNet's 768-d is three unit vectors,
   √3), or None where the original leaves it free (AdaFusion);
@@ -21,14 +22,21 @@ from collections.abc import Iterable
 import torch
 from torch import nn
 
+from ..errors import EINetError
+
 
 class PlaceModel(nn.Module):
     required_inputs: tuple[str, ...] = ()
+    training_inputs: tuple[str, ...] = ()
     descriptor_norm: float | None = 1.0
     init_frames: int = 0  # frames `initialise` wants (0: no data-dependent initialisation)
     original: dict = {}
     modality: str = ""
     presets: tuple[str, ...] = ("paper", "tiny")
+
+    def __init__(self):
+        super().__init__()
+        self.register_forward_pre_hook(_check_inputs)
 
     @classmethod
     def training_free(cls) -> bool:
@@ -47,3 +55,13 @@ class PlaceModel(nn.Module):
 
     def initialise(self, batches: Iterable[dict]) -> None:
         """Data-dependent initialisation from batches of training frames (no-op by default)."""
+
+
+def _check_inputs(model: PlaceModel, args: tuple) -> None:
+    """Before forward: the batch is a dict holding every key the model reads."""
+    batch = args[0] if args else None
+    if not isinstance(batch, dict):
+        raise EINetError(f"{type(model).__name__}.forward takes a batch dict, got {type(batch).__name__}")
+    missing = [k for k in model.required_inputs if k not in batch]
+    if missing:
+        raise EINetError(f"{type(model).__name__} needs batch key(s) {missing}; the batch has {sorted(batch)}")

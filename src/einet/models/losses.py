@@ -17,7 +17,14 @@ from __future__ import annotations
 
 import torch
 
-from ..geometry import LIDAR_RANGE_SPEC, RangeImageSpec, range_image, range_image_to_points, transform_points
+from ..geometry import (
+    LIDAR_RANGE_SPEC,
+    RangeImageSpec,
+    float32_geometry,
+    range_image,
+    range_image_to_points,
+    transform_points,
+)
 
 
 def depth_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -48,9 +55,10 @@ def lazy_triplet_loss(query: torch.Tensor, positives: torch.Tensor, negatives: t
 def reprojection_loss(query_range: torch.Tensor, positive_range: torch.Tensor, positive_to_query: torch.Tensor,
                       spec: RangeImageSpec = LIDAR_RANGE_SPEC) -> torch.Tensor:
     """(B, H, W) range images of the query and the positive, (B, 4, 4) predicted positive -> query transform."""
-    points, valid = range_image_to_points(positive_range, spec)
-    # The ranges are differentiable in the pose (the pixel a point lands in is not): what trains PoseNet.
-    moved = range_image(transform_points(positive_to_query, points), spec, valid=valid)[:, 0]
+    with float32_geometry(positive_range):
+        points, valid = range_image_to_points(positive_range.float(), spec)
+        # The ranges are differentiable in the pose (the pixel a point lands in is not): what trains PoseNet.
+        moved = range_image(transform_points(positive_to_query.float(), points), spec, valid=valid)[:, 0]
     both = (moved > 0) & (query_range > 0)
     if not both.any():
         return moved.sum() * 0.0

@@ -206,7 +206,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
             if miner is not None:
                 mined = miner.mine(model, loader, tokens[0], np.random.default_rng([cfg.seed, epoch, step]))
                 tokens = tokens[:1 + positives] + mined
-            batch = to_device(loader.batch_for(model, tokens), dist.device)
+            batch = to_device(loader.batch_for(model, tokens, training=True), dist.device)
             generator = torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch * 10_007 + step)
             autocast = torch.autocast("cuda", dtype=torch.bfloat16) if amp else contextlib.nullcontext()
             with autocast:

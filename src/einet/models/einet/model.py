@@ -24,7 +24,8 @@ from .pseudo_depth import PseudoDepthProjection
 class EINet(PlaceModel):
     modality = "L+C"
     presets = tuple(PRESETS)
-    required_inputs = ("images", "lidar_range", "calib", "sparse_depth")
+    required_inputs = ("images", "lidar_range", "calib")
+    training_inputs = ("sparse_depth",)  # L_d's targets
     original = {"note": "not released by its authors; sizes from the paper (docs/architecture.md)",
                 "descriptor_dim": 256}
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ...geometry import float32_geometry
+
 
 def axis_angle_to_matrix(rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
     """(B, 3) axis-angle and (B, 3) translation -> (B, 4, 4), by Rodrigues' formula."""
@@ -42,5 +44,7 @@ class PoseNet(nn.Module):
         b, v = query.shape[:2]
         x = torch.cat([query, positive], dim=2).flatten(0, 1)
         pose = 0.01 * self.convs(self.squeeze(x)).mean(dim=(2, 3)).reshape(b, v, 6).mean(1)
-        ego = axis_angle_to_matrix(pose[:, :3], pose[:, 3:])
-        return torch.linalg.inv(lidar_to_ego) @ ego @ lidar_to_ego
+        with float32_geometry(pose):
+            pose, lidar_to_ego = pose.float(), lidar_to_ego.float()
+            ego = axis_angle_to_matrix(pose[:, :3], pose[:, 3:])
+            return torch.linalg.inv(lidar_to_ego) @ ego @ lidar_to_ego

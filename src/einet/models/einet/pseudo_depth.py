@@ -11,7 +11,14 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ...geometry import PSEUDO_RANGE_SPEC, RangeImageSpec, back_project, range_image, transform_points
+from ...geometry import (
+    PSEUDO_RANGE_SPEC,
+    RangeImageSpec,
+    back_project,
+    float32_geometry,
+    range_image,
+    transform_points,
+)
 
 
 def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_to_lidar: torch.Tensor,
@@ -23,9 +30,12 @@ def pseudo_depth_range_image(depth: torch.Tensor, intrinsics: torch.Tensor, cam_
     (B, C, H, W) mask of pixels to use.
     """
     b, c, h, w = depth.shape
-    in_cams = back_project(depth, intrinsics.to(depth.dtype))  # (B, C, H*W, 3)
-    points = transform_points(cam_to_lidar.to(depth.dtype), in_cams).reshape(b, c * h * w, 3)
-    return range_image(points, spec, valid=None if valid is None else valid.reshape(b, c * h * w))
+    dtype = torch.float64 if depth.dtype == torch.float64 else torch.float32  # never bf16: see float32_geometry
+    with float32_geometry(depth):
+        depth = depth.to(dtype)
+        in_cams = back_project(depth, intrinsics.to(dtype))  # (B, C, H*W, 3)
+        points = transform_points(cam_to_lidar.to(dtype), in_cams).reshape(b, c * h * w, 3)
+        return range_image(points, spec, valid=None if valid is None else valid.reshape(b, c * h * w))
 
 
 class PseudoDepthProjection(nn.Module):
