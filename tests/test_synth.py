@@ -146,12 +146,17 @@ def test_road_users_move_differ_by_log_and_keep_clear_of_the_ego_vehicle():
     assert walkers and all(abs(box.size[2] - 1.75) < 0.2 for box in walkers)
 
 
-def test_traffic_is_seen_by_the_lidar_and_leaves_the_static_world_alone(tmp_path, micro_world):
-    """The same world with traffic: scans differ (road users hit) while a world without keeps its bytes."""
-    busy = tmp_path / "busy"
-    generate(busy, "tiny", seed=3, workers=1, progress=False, vehicles_per_km=30.0, pedestrians_per_km=60.0, **MICRO)
-    quiet_reader, busy_reader = NuScenesReader(micro_world), NuScenesReader(busy)
-    changed = 0
-    for q, b in zip(quiet_reader.frames()[::15], busy_reader.frames()[::15]):
-        changed += not np.array_equal(read_lidar(quiet_reader.path(q.lidar)), read_lidar(busy_reader.path(b.lidar)))
-    assert changed >= len(quiet_reader.frames()[::15]) - 1
+def test_traffic_is_seen_by_the_lidar_and_leaves_the_static_world_alone(tmp_path):
+    """One scene with and without traffic: the scans differ (road users are hit), the tables do not."""
+    one_scene = {**MICRO, "logs_per_location": (1,), "scenes_per_location": (1,), "scene_seconds": 4.0}
+    quiet, busy = tmp_path / "quiet", tmp_path / "busy"
+    generate(quiet, "tiny", seed=3, workers=1, progress=False, **one_scene)
+    generate(busy, "tiny", seed=3, workers=1, progress=False, vehicles_per_km=30.0, pedestrians_per_km=60.0,
+             **one_scene)
+    for table in ("sample", "ego_pose", "sample_data"):
+        assert (quiet / VERSION / f"{table}.json").read_bytes() == (busy / VERSION / f"{table}.json").read_bytes()
+    quiet_reader, busy_reader = NuScenesReader(quiet), NuScenesReader(busy)
+    pairs = list(zip(quiet_reader.frames(), busy_reader.frames()))
+    changed = sum(not np.array_equal(read_lidar(quiet_reader.path(q.lidar)), read_lidar(busy_reader.path(b.lidar)))
+                  for q, b in pairs)
+    assert changed >= len(pairs) - 1
