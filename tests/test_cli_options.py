@@ -77,3 +77,16 @@ def test_the_parser_does_not_import_torch():
 
     code = "import sys; from einet.cli import build_parser; build_parser(); print('torch' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
+
+
+def test_model_overrides_are_parsed_and_checked():
+    from einet.cli.options import parse_overrides
+    from einet.errors import EINetError
+    from einet.models import create_model
+
+    assert parse_overrides(["column_pool=2", "cvt_grid=[2, 3]", "encoder=resnet10", "appearance=false"]) == {
+        "column_pool": 2, "cvt_grid": (2, 3), "encoder": "resnet10", "appearance": False}
+    with pytest.raises(EINetError, match="expected KEY=VALUE"):
+        parse_overrides(["column_pool"])
+    with pytest.raises(EINetError, match=r"unknown EINet config key\(s\) \['colum_pool'\]"):
+        create_model("einet", preset="tiny", **parse_overrides(["colum_pool=2"]))

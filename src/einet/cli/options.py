@@ -50,3 +50,23 @@ def config_from_args(cls, args, helps: dict[str, str], base=None, **fixed):
     """The config of the parsed options: `base` (or the defaults) with every option of `helps` applied."""
     base = cls() if base is None else base
     return replace(base, **{field: getattr(args, field) for field in helps}, **fixed)
+
+
+def parse_overrides(items: list[str], option: str = "--set") -> dict:
+    """['key=value', ...] -> {key: value}: values read as JSON (numbers, true / false, [lists] as tuples),
+    anything else as a string. The model's config refuses unknown keys, naming them."""
+    import json
+
+    from ..errors import EINetError
+
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise EINetError(f"{option} {item!r}: expected KEY=VALUE, e.g. {option} column_pool=2")
+        try:
+            value = json.loads(text)
+        except ValueError:
+            value = text
+        out[key.strip()] = tuple(value) if isinstance(value, list) else value
+    return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from .common import add_dataroot_args
-from .options import add_config_options, config_from_args
+from .options import add_config_options, config_from_args, parse_overrides
 
 # TrainConfig's fields as options (types and defaults come from the dataclass).
 TRAIN_HELP = {
@@ -43,6 +43,9 @@ def register(sub) -> None:
     p.add_argument("--cache", required=True, help="preprocessing cache of the split (`einet preprocess`)")
     p.add_argument("--out", required=True, help="run folder")
     add_config_options(p, TrainConfig, TRAIN_HELP, choices=CHOICES)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="change one field of the model's preset config (repeatable), e.g. --set column_pool=2; "
+                        "values are JSON (numbers, true, [2, 3]) or plain strings")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
@@ -54,6 +57,6 @@ def run(args) -> int:
 
     cfg = config_from_args(TrainConfig, args, TRAIN_HELP)
     result = train(args.dataroot, args.version, args.split, args.cache, args.out, cfg, resume=args.resume,
-                   progress=not args.quiet)
+                   progress=not args.quiet, **parse_overrides(args.overrides))
     print(json.dumps(result["epochs"][-1] if result["epochs"] else {}))
     return 0
