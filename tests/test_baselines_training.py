@@ -17,6 +17,9 @@ from .test_models import BASELINES
 # The camera models start from k-means centroids that already separate the tiny world's places well; a
 # large step would first undo that, so they get the smaller learning rate.
 LEARNING_RATE = {"netvlad": 3e-5, "mrnetvlad": 3e-5}
+# LCPR's tiny preset keeps ResNet-18's widths (a few seconds a step on two cores); its CPU preset has the same
+# structure at a tenth of the cost.
+PRESET = {"lcpr": "cpu"}
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +35,7 @@ def test_short_training_lowers_held_out_loss(name, tuples_and_loader):
     tuples, loader, split = tuples_and_loader
     held, train = tuples[:8], tuples[8:]
     torch.manual_seed(0)
-    model = create_model(name, preset="tiny")
+    model = create_model(name, preset=PRESET.get(name, "tiny"))
     initialise(model, loader, split, seed=0)
     batches = {tuple(t): loader.batch_for(model, t) for t in held + train}
     opt = torch.optim.Adam(model.parameters(), lr=LEARNING_RATE.get(name, 1e-3))
@@ -62,7 +65,7 @@ def test_einet_train_and_evaluate_run_every_baseline(name, tiny_train_inputs, tm
     world, split, cache = tiny_train_inputs
     run = tmp_path / name
     assert main(["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--model", name,
-                 "--preset", "tiny", "--epochs", "1", "--steps-per-epoch", "2", "--lr", "1e-4", "--no-validate",
+                 "--preset", PRESET.get(name, "tiny"), "--epochs", "1", "--steps-per-epoch", "2", "--lr", "1e-4", "--no-validate",
                  "--quiet", "--out", str(run)]) == 0
     assert (run / "checkpoints" / "epoch_001.safetensors").is_file()
     assert any((run / "tensorboard").iterdir())
