@@ -53,7 +53,8 @@ def tables_world(tmp_path_factory):
 
 
 # Tiny EINet at 96 x 64 so that tests can train it for tens of steps on a CPU.
-SMALLER_EINET = dict(image_height=64, image_width=96, cvt_grid=(2, 3), column_pool=8, pseudo_range_height=32)
+SMALLER_EINET = dict(image_height=64, image_width=96, cvt_grid=(2, 3), column_pool=8, pseudo_range_height=32,
+                     encoder="resnet10_half", decoder_channels=(4, 8, 16, 32, 64))  # the cpu preset's encoder
 
 
 @pytest.fixture(scope="session")
