@@ -128,7 +128,7 @@ def curve_figure(curves: dict, floor_val: dict, out: Path) -> None:
         ax.axhline(value, color="grey", linestyle=style, label=f"{name} (training-free)")
     ax.set_xlabel("training steps (tuples of 1 query + 2 positives + 4 negatives)")
     ax.set_ylabel("validation AR@1 (%)")
-    ax.set_title(f"Learning curves, medium world, {LOCATION}, strict protocol (band: min-max over seeds)")
+    ax.set_title(f"Learning curves: medium world, {LOCATION}, strict protocol\n(band: min-max over seeds)", fontsize=10)
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
