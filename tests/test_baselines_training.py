@@ -65,8 +65,8 @@ def test_einet_train_and_evaluate_run_every_baseline(name, tiny_train_inputs, tm
     world, split, cache = tiny_train_inputs
     run = tmp_path / name
     assert main(["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--model", name,
-                 "--preset", PRESET.get(name, "tiny"), "--epochs", "1", "--steps-per-epoch", "2", "--lr", "1e-4", "--no-validate",
-                 "--quiet", "--out", str(run)]) == 0
+                 "--preset", PRESET.get(name, "tiny"), "--epochs", "1", "--steps-per-epoch", "2", "--lr", "1e-4",
+                 "--no-validate", "--quiet", "--out", str(run)]) == 0
     assert (run / "checkpoints" / "epoch_001.safetensors").is_file()
     assert any((run / "tensorboard").iterdir())
     capsys.readouterr()
