@@ -52,11 +52,10 @@ def test_the_package_import_graph_has_no_cycle():
 
 
 def test_no_file_points_outside_the_repository():
-    """A user who clones the repository has no ../shared folder: nothing may refer to it."""
-    marker = "../shared"
+    """A user who clones the repository has only the repository: nothing may point to the folder beside it."""
+    marker = "/".join(["..", "shared"])  # spelt apart, so that this file does not match itself
     offenders = [str(p.relative_to(ROOT)) for p in ROOT.rglob("*")
                  if p.is_file() and p.suffix in {".py", ".md", ".toml", ".cfg", ".txt", ".yaml", ".yml"}
                  and ".venv" not in p.parts and ".git" not in p.parts and "egg-info" not in str(p)
-                 and p != Path(__file__)
                  and marker in p.read_text(errors="ignore")]
     assert not offenders, offenders
