@@ -136,7 +136,8 @@ def test_road_users_move_differ_by_log_and_keep_clear_of_the_ego_vehicle():
     city = location_city(preset, 0, 0)
     a = road_users(city, rng_for(0, 6, 0, 0), preset.vehicles_per_km, preset.pedestrians_per_km)
     b = road_users(city, rng_for(0, 6, 0, 1), preset.vehicles_per_km, preset.pedestrians_per_km)
-    assert 30 < len(a.velocity) and len(a.velocity) != len(b.velocity) or not np.allclose(a.phase[:5], b.phase[:5])
+    assert len(a.velocity) > 30 and len(b.velocity) > 30
+    assert len(a.velocity) != len(b.velocity) or not np.allclose(a.phase, b.phase)  # another log, other users
     ego = np.array([city.street_x[1], city.street_y[1], 1.8])
     now, later = a.boxes_at(0.0, ego), a.boxes_at(0.5, ego)
     assert all(np.linalg.norm(box.center[:2] - ego[:2]) > 8 for box in now + later)
