@@ -55,7 +55,7 @@ def test_tiny_forward_backward(name):
 
 @pytest.mark.slow
 def test_paper_preset_has_the_paper_shapes():
-    model = create_model("einet", preset="paper")
+    model = create_model("einet", preset="paper", pretrained=False)
     batch = make_batch(model.cfg, 1)
     assert batch["images"].shape == (1, 6, 3, 352, 640)
     out = model(batch)
@@ -133,8 +133,14 @@ def test_losses_by_hand():
     pred = torch.full((1, 1, 2, 2), 5.0)
     target = torch.tensor([[[[0.0, 7.0], [4.0, 0.0]]]])
     assert depth_loss(pred, target).item() == pytest.approx(1.5)  # only the two valid pixels
+    two = torch.cat([pred, pred])  # a second frame with one valid pixel: errors 2, 1 and 3
+    targets = torch.cat([target, torch.tensor([[[[0.0, 0.0], [0.0, 8.0]]]])])
+    assert depth_loss(two, targets).item() == pytest.approx(2.0)  # mean over the 3 points
+    assert depth_loss(two, targets, "sum").item() == pytest.approx(3.0)  # per-frame sums 3 and 3, averaged
     ranges = torch.rand(1, 32, 1056) * 30 + 1
     assert reprojection_loss(ranges, ranges, torch.eye(4)[None]).item() == pytest.approx(0.0, abs=1e-4)
     moved = torch.eye(4)[None].clone()
     moved[0, 0, 3] = 2.0
     assert reprojection_loss(ranges, ranges, moved).item() > 0.1
+    mean, total = (reprojection_loss(ranges, ranges, moved, reduction=r).item() for r in ("mean", "sum"))
+    assert total > 1000 * mean  # thousands of pixels valid in both

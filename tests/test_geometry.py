@@ -82,6 +82,23 @@ def test_spherical_projection_by_hand():
     assert valid.tolist() == [True] * 5 + [False]  # beyond max_range
 
 
+def test_points_outside_the_field_of_view_are_clamped_or_dropped():
+    pts = np.array([[0.0, 10, 10 * math.tan(math.radians(20))], [0, 10, -10 * math.tan(math.radians(45))],
+                    [0, 10, 0]])  # 20 degrees up, 45 down, level
+    clamp = RangeImageSpec(height=32, width=1056)
+    rows, _, _, valid = spherical_project(pts, clamp)
+    assert rows.tolist() == [0, 31, 8] and valid.tolist() == [True, True, True]  # LCPR's edge rows
+    rows, _, _, valid = spherical_project(pts, RangeImageSpec(height=32, width=1056, outside="drop"))
+    assert valid.tolist() == [False, False, True] and rows[2] == 8
+    image = range_image(pts, RangeImageSpec(height=32, width=1056, outside="drop"))
+    assert (image[0] > 0).sum() == 1
+    wide = RangeImageSpec(height=32, width=1056, fov_up_deg=25, outside="drop")
+    rows, _, _, valid = spherical_project(pts, wide)
+    assert valid.tolist() == [True, False, True] and rows[0] == 2 and rows[2] == 14  # (1 - 50/55) 32 = 2.9
+    with pytest.raises(ValueError, match="outside"):
+        RangeImageSpec(outside="wrap")
+
+
 def test_range_image_nearest_wins_and_carries_features():
     spec = RangeImageSpec(height=4, width=8, fov_up_deg=10, fov_down_deg=-10, max_range=80)
     pts = np.array([[0.0, 20, 0], [0.0, 10, 0], [10.0, 0, 0]])

@@ -6,6 +6,8 @@ every interaction). The range-image convention is LCPR's (`tools/utils.py::range
 points are first rotated -90 degrees about z so that column W/2 looks forward (LIDAR_TOP has y forward);
 yaw = -atan2(y, x), pitch = asin(z / r); col = floor((yaw / pi + 1) W / 2), row = floor((1 - (pitch +
 |fov_down|) / fov) H), both clamped to the image as the released code does; only 0 < r < max_range is kept.
+A spec with `outside="drop"` instead marks points above or below its vertical field of view invalid (the
+pseudo-depth image: camera pixels above +10 degrees would otherwise pile into the top row).
 """
 
 from __future__ import annotations
@@ -27,8 +29,11 @@ class RangeImageSpec:
     fov_down_deg: float = -30.0
     max_range: float = 80.0
     yaw_offset_deg: float = -90.0  # rotation about z applied before projecting (LCPR's -90 degrees)
+    outside: str = "clamp"  # points outside the vertical field of view: "clamp" into the edge rows, or "drop"
 
     def __post_init__(self):
+        if self.outside not in ("clamp", "drop"):
+            raise ValueError(f"range image 'outside' must be clamp or drop, got {self.outside!r}")
         if self.height < 1 or self.width < 1:
             raise ValueError(f"range image size must be positive, got {self.height}x{self.width}")
         if not self.fov_up_deg > self.fov_down_deg:
@@ -90,6 +95,8 @@ def spherical_project(points, spec: RangeImageSpec):
     fov = math.radians(spec.fov_up_deg - spec.fov_down_deg)
     u = xp.floor(0.5 * (yaw / math.pi + 1.0) * spec.width)
     v = xp.floor((1.0 - (pitch + fov_down) / fov) * spec.height)
+    if spec.outside == "drop":
+        valid = valid & (v >= 0) & (v < spec.height)
     cols = xp.astype(xp.clip(u, 0, spec.width - 1), xp.int64)
     rows = xp.astype(xp.clip(v, 0, spec.height - 1), xp.int64)
     return rows, cols, rng, valid

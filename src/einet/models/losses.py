@@ -1,10 +1,11 @@
 """Place-recognition losses (paper §III-C).
 
-- depth: mean L1 between LiDAR depths and the predicted depth at their pixels (valid pixels only);
+- depth: L1 between LiDAR depths and the predicted depth at their pixels (valid pixels only), the mean over
+  them or, as the paper prints it, their sum (per frame, averaged over the batch);
 - lazy triplet: squared Euclidean distances, the hardest (farthest) positive, a hinge per negative, summed
   over negatives as OverlapTransformer's code (or their max); the printed formula lacks the hinge;
-- reprojection: mean L1 between the query's range image and the positive's points moved by the predicted
-  pose and projected again, over pixels valid in both.
+- reprojection: L1 between the query's range image and the positive's points moved by the predicted pose
+  and projected again, over pixels valid in both: their mean, or their sum per pair averaged over pairs.
 The baselines' own objectives (from their original code; docs/baselines.md):
 - triplet margin (LCPR, NetVLAD): plain L2 distances, the feature-closest positive, a hinge per negative,
   averaged over negatives (LCPR, margin 0.5; NetVLAD's margin sqrt(0.1));
@@ -27,12 +28,18 @@ from ..geometry import (
 )
 
 
-def depth_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """predicted and target (B, V, H, W); target 0 means no LiDAR point there."""
-    valid = target > 0
+def _reduce(errors: torch.Tensor, valid: torch.Tensor, reduction: str) -> torch.Tensor:
+    """Masked L1 errors (B, ...) -> their mean over valid entries, or ("sum") their sum per sample, averaged."""
     if not valid.any():
-        return predicted.sum() * 0.0
-    return (predicted[valid] - target[valid]).abs().mean()
+        return errors.sum() * 0.0
+    if reduction == "sum":
+        return torch.where(valid, errors, torch.zeros_like(errors)).sum() / errors.shape[0]
+    return errors[valid].mean()
+
+
+def depth_loss(predicted: torch.Tensor, target: torch.Tensor, reduction: str = "mean") -> torch.Tensor:
+    """predicted and target (B, V, H, W); target 0 means no LiDAR point there."""
+    return _reduce((predicted - target).abs(), target > 0, reduction)
 
 
 def split_tuples(descriptor: torch.Tensor, positives: int, negatives: int):
@@ -53,16 +60,13 @@ def lazy_triplet_loss(query: torch.Tensor, positives: torch.Tensor, negatives: t
 
 
 def reprojection_loss(query_range: torch.Tensor, positive_range: torch.Tensor, positive_to_query: torch.Tensor,
-                      spec: RangeImageSpec = LIDAR_RANGE_SPEC) -> torch.Tensor:
+                      spec: RangeImageSpec = LIDAR_RANGE_SPEC, reduction: str = "mean") -> torch.Tensor:
     """(B, H, W) range images of the query and the positive, (B, 4, 4) predicted positive -> query transform."""
     with float32_geometry(positive_range):
         points, valid = range_image_to_points(positive_range.float(), spec)
         # The ranges are differentiable in the pose (the pixel a point lands in is not): what trains PoseNet.
         moved = range_image(transform_points(positive_to_query.float(), points), spec, valid=valid)[:, 0]
-    both = (moved > 0) & (query_range > 0)
-    if not both.any():
-        return moved.sum() * 0.0
-    return (moved[both] - query_range[both]).abs().mean()
+    return _reduce((moved - query_range).abs(), (moved > 0) & (query_range > 0), reduction)
 
 
 def triplet_margin_loss(query: torch.Tensor, positives: torch.Tensor, negatives: torch.Tensor,

@@ -19,7 +19,7 @@ def einet_loss(model, outputs: dict, batch: dict, positives: int, negatives: int
     query, pos, neg = split_tuples(outputs["descriptor"], positives, negatives)
     losses = {"triplet": lazy_triplet_loss(query, pos, neg, cfg.margin, cfg.negative_reduction)}
     if cfg.depth_supervision:
-        losses["depth"] = depth_loss(outputs["depth"], batch["sparse_depth"])
+        losses["depth"] = depth_loss(outputs["depth"], batch["sparse_depth"], cfg.depth_reduction)
     # PoseNet: the query against one randomly chosen positive of its tuple.
     tuples = query.shape[0]
     pick = 1 + torch.randint(positives, (tuples,), generator=generator)
@@ -29,7 +29,8 @@ def einet_loss(model, outputs: dict, batch: dict, positives: int, negatives: int
     lidar_to_ego = batch["calib"]["lidar_to_ego"]
     motion = model.posenet(feats[query_idx], feats[pos_idx], lidar_to_ego[query_idx])
     ranges = batch["lidar_range"][:, 0]
-    losses["reprojection"] = reprojection_loss(ranges[query_idx], ranges[pos_idx], motion)
+    losses["reprojection"] = reprojection_loss(ranges[query_idx], ranges[pos_idx], motion,
+                                               reduction=cfg.reprojection_reduction)
     weights = cfg.loss_weights
     losses["total"] = sum(weights[name] * value for name, value in losses.items())
     return losses

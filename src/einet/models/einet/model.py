@@ -23,6 +23,7 @@ from .pseudo_depth import PseudoDepthProjection
 
 class EINet(PlaceModel):
     modality = "L+C"
+    pretrainable = True  # `pretrained`: an ImageNet encoder (the paper preset's default)
     presets = tuple(PRESETS)
     required_inputs = ("images", "lidar_range", "calib")
     training_inputs = ("sparse_depth",)  # L_d's targets
@@ -33,7 +34,9 @@ class EINet(PlaceModel):
         super().__init__()
         self.cfg = cfg
         self.camera = CameraBranch(cfg)
-        self.pseudo_spec = RangeImageSpec(height=cfg.pseudo_range_height, width=cfg.range_width)
+        up, down = cfg.pseudo_fov_deg
+        self.pseudo_spec = RangeImageSpec(height=cfg.pseudo_range_height, width=cfg.range_width, fov_up_deg=up,
+                                          fov_down_deg=down, outside=cfg.pseudo_outside)
         self.pseudo_depth = PseudoDepthProjection(self.pseudo_spec)
         lidar_channels = 5 if cfg.appearance else 1
         self.ot_camera = OverlapModule(cfg.pseudo_range_height, 1, cfg.d_model, cfg.ot_heads, cfg.ot_feedforward)
