@@ -51,12 +51,12 @@ def timed(fn, device: torch.device, repeat: int) -> float:
 
 
 def table4(preset: str, device: torch.device, repeat: int) -> dict:
-    from einet.models import create_model
+    from einet.models import create_model, random_init
     from einet.models.summary import example_batch
     from einet.report.runtime import PAPER_MS, module_times
     from einet.train.distributed import to_device
 
-    model = create_model("einet", preset=preset).to(device).eval()
+    model = create_model("einet", preset=preset, **random_init("einet")).to(device).eval()
     batch = to_device(example_batch(model), device)
     runs = {"fp32": module_times(model, batch, repeat)}
     runs["bf16"] = module_times(model, batch, repeat, autocast=True)
@@ -64,11 +64,11 @@ def table4(preset: str, device: torch.device, repeat: int) -> dict:
 
 
 def pseudo_depth(preset: str, device: torch.device, repeat: int) -> float:
-    from einet.models import create_model
+    from einet.models import create_model, random_init
     from einet.models.summary import example_batch
     from einet.train.distributed import to_device
 
-    model = create_model("einet", preset=preset).to(device).eval()
+    model = create_model("einet", preset=preset, **random_init("einet")).to(device).eval()
     batch = to_device(example_batch(model), device)
     h, w = model.cfg.image_height, model.cfg.image_width
     depth = torch.rand(1, 6, h, w, device=device) * 40 + 1
@@ -78,12 +78,12 @@ def pseudo_depth(preset: str, device: torch.device, repeat: int) -> float:
 
 
 def training_step(name: str, preset: str, device: torch.device, repeat: int) -> dict:
-    from einet.models import create_model
+    from einet.models import create_model, random_init
     from einet.models.summary import example_batch
     from einet.train.distributed import to_device
 
     torch.manual_seed(0)
-    model = create_model(name, preset=preset).to(device).train()
+    model = create_model(name, preset=preset, **random_init(name)).to(device).train()
     batch = to_device(example_batch(model, frames=7), device)
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=1e-5)
@@ -104,11 +104,11 @@ def training_step(name: str, preset: str, device: torch.device, repeat: int) -> 
 
 
 def compiled_forward(preset: str, device: torch.device, repeat: int) -> dict:
-    from einet.models import create_model
+    from einet.models import create_model, random_init
     from einet.models.summary import example_batch
     from einet.train.distributed import to_device
 
-    model = create_model("einet", preset=preset).to(device).eval()
+    model = create_model("einet", preset=preset, **random_init("einet")).to(device).eval()
     batch = to_device(example_batch(model), device)
     with torch.no_grad():
         eager = timed(lambda: model(batch), device, repeat)

@@ -38,6 +38,14 @@ SCHEDULES = {
     "einet_rl": dict(preset="cpu", epochs=2, steps_per_epoch=160, lr=1e-4, lr_step=2),
     "einet_rc": dict(preset="cpu", epochs=2, steps_per_epoch=160, lr=1e-4, lr_step=2),
 }
+# Variants of a model for the design questions measured on this benchmark (same schedule as their model):
+# the pseudo-depth image's treatment of camera points outside the LiDAR's field of view, and the losses'
+# reduction (docs/learning.md).
+VARIANTS = {
+    "einet_clamp": ("einet", {"pseudo_outside": "clamp"}),
+    "einet_wide": ("einet", {"pseudo_fov_deg": (25.0, -30.0)}),
+    "einet_sum": ("einet", {"depth_reduction": "sum", "reprojection_reduction": "sum"}),
+}
 FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
 CACHE_SIZE = (64, 96)  # EINet's CPU preset's working resolution (the others resize images at load)
 
@@ -56,19 +64,25 @@ def prepare(work: Path, workers: int) -> tuple[Path, Path, Path]:
     return world, split, cache
 
 
-def train_run(world: Path, split: Path, cache: Path, run: Path, model: str, seed: int) -> float:
+def model_of(name: str) -> tuple[str, dict]:
+    """A benchmark row's model and its config overrides."""
+    return VARIANTS.get(name, (name, {}))
+
+
+def train_run(world: Path, split: Path, cache: Path, run: Path, name: str, seed: int) -> float:
     """Train (or finish) one run; returns the minutes its training took, as logged."""
     from einet.train.checkpoint import latest_epoch
     from einet.train.config import TrainConfig
     from einet.train.loop import train
 
-    schedule = SCHEDULES[model]
-    cfg = TrainConfig(model=model, seed=seed, validate=True, **schedule)
+    model, overrides = model_of(name)
+    # One recipe (Adam, x0.5 decays, the split's negatives) for every model: only the model changes.
+    cfg = TrainConfig(model=model, seed=seed, validate=True, recipe="paper-common", **SCHEDULES[model])
     last = latest_epoch(run)
     if last is None and run.exists():
         shutil.rmtree(run)  # died before its first checkpoint
     if last is None or last < cfg.epochs:
-        train(world, VERSION, split, cache, run, cfg, resume=last is not None, progress=True)
+        train(world, VERSION, split, cache, run, cfg, resume=last is not None, progress=True, **overrides)
     return sum(float(row["seconds"]) for row in read_log(run)) / 60
 
 
@@ -139,7 +153,8 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--work", type=Path, default=Path("data/learning"), help="world, split, cache and runs")
     parser.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
-    parser.add_argument("--models", default=",".join(SCHEDULES), help="comma-separated models")
+    parser.add_argument("--models", default=",".join(SCHEDULES),
+                        help=f"comma-separated models or variants ({', '.join(VARIANTS)})")
     parser.add_argument("--workers", type=int, default=2, help="processes for the world and the cache")
     args = parser.parse_args(argv)
     started = time.perf_counter()
@@ -147,13 +162,16 @@ def main(argv=None) -> dict:
     prepared = time.perf_counter() - started
     seeds = [int(s) for s in args.seeds.split(",")]
     models = args.models.split(",")
+    unknown = [m for m in models if model_of(m)[0] not in SCHEDULES]
+    if unknown:
+        parser.error(f"unknown model or variant {unknown}; choose among {', '.join([*SCHEDULES, *VARIANTS])}")
     curves, tests, minutes = {}, {}, {}
     for model in models:
         for seed in seeds:
             run = args.work / "runs" / model / f"seed{seed}"
             minutes[model, seed] = train_run(world, split, cache, run, model, seed)
             log = read_log(run)
-            steps = SCHEDULES[model]["steps_per_epoch"]
+            steps = SCHEDULES[model_of(model)[0]]["steps_per_epoch"]
             curves.setdefault(model, []).append({"seed": seed, "steps": [int(r["epoch"]) * steps for r in log],
                                                  "val_ar1": [float(r["val_ar@1"]) for r in log]})
             tests[model, seed] = test_scores(world, split, run)
@@ -162,8 +180,9 @@ def main(argv=None) -> dict:
     rows, table = [], []
     for model in models:
         ar = {n: np.array([recall(tests[model, s], n) for s in seeds]) for n in NS}
-        sched = SCHEDULES[model]
-        entry = {"model": model, "preset": sched["preset"], "steps": sched["epochs"] * sched["steps_per_epoch"],
+        sched = SCHEDULES[model_of(model)[0]]
+        entry = {"model": model, "overrides": model_of(model)[1], "preset": sched["preset"],
+                 "steps": sched["epochs"] * sched["steps_per_epoch"],
                  "train_minutes": float(np.mean([minutes[model, s] for s in seeds])),
                  **{f"ar@{n}": [float(v) for v in ar[n]] for n in NS}}
         table.append(entry)
@@ -197,7 +216,8 @@ def main(argv=None) -> dict:
     markdown = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
     markdown += "".join("| " + " | ".join(map(str, r)) + " |\n" for r in rows)
     (RESULTS / "learning.md").write_text(f"{title}\n\n{markdown}")
-    payload = {"seeds": seeds, "schedules": {m: SCHEDULES[m] for m in models}, "table": table, "curves": curves,
+    payload = {"seeds": seeds, "schedules": {m: SCHEDULES[model_of(m)[0]] for m in models}, "table": table,
+               "curves": curves,
                "floor": {f"{n}/{q}": {str(k): recall(r, k) for k in NS} for (n, q), r in floor.items()},
                "spread_ar1": spread, "targets": {k: v for k, v in targets.items()},
                "minutes_total": (time.perf_counter() - started) / 60, "minutes_preparing": prepared / 60}

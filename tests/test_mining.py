@@ -73,5 +73,5 @@ def test_mining_needs_a_supervised_split_and_known_settings(tiny_train_inputs, t
                  "self-supervised", "--out", str(ss)]) == 0
     with pytest.raises(EINetError, match="mined negatives need the positions of a supervised split"):
         NegativeMiner(ss, [LOCATION], 4, 100, 16)
-    with pytest.raises(EINetError, match="'negatives' must be fixed or mined"):
+    with pytest.raises(EINetError, match="negatives='hard' out of range"):
         TrainConfig(negatives="hard")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from .common import add_dataroot_args
-from .options import add_config_options, config_from_args
+from .options import add_config_options, config_from_args, parse_overrides
 from .train import CHOICES, TRAIN_HELP
 
 EXPERIMENT_HELP = {
@@ -14,7 +14,8 @@ EXPERIMENT_HELP = {
     "workers": "preprocessing processes",
 }
 # The common training recipe of every run (`einet train`'s options of the same names).
-RECIPE = ("epochs", "steps_per_epoch", "lr", "lr_step", "lr_gamma", "negatives", "validate", "seed")
+RECIPE = ("recipe", "epochs", "steps_per_epoch", "optimizer", "lr", "lr_step", "lr_gamma", "weight_decay", "momentum",
+          "negatives", "validate", "seed")
 
 
 def register(sub) -> None:
@@ -32,6 +33,13 @@ def register(sub) -> None:
     default = ExperimentConfig()
     add_config_options(p, type(default.train), {k: TRAIN_HELP[k] for k in RECIPE}, base=default.train,
                        choices=CHOICES)
+    p.add_argument("--pretrained", default=None, metavar="imagenet|none|PATH",
+                   help="initialisation of every image encoder: imagenet (torchvision's weights from torch's "
+                        "cache; never downloaded), none (random) or a state-dict file (default: the preset's, "
+                        "ImageNet for paper, random for tiny)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="change a config field of every model that has it (repeatable), e.g. --set "
+                        "pseudo_outside=clamp; an unknown key is refused")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -41,7 +49,8 @@ def run(args) -> int:
 
     base = ExperimentConfig()
     recipe = config_from_args(type(base.train), args, {k: TRAIN_HELP[k] for k in RECIPE}, base=base.train)
-    cfg = config_from_args(ExperimentConfig, args, EXPERIMENT_HELP, train=recipe)
+    cfg = config_from_args(ExperimentConfig, args, EXPERIMENT_HELP, train=recipe, pretrained=args.pretrained,
+                           overrides=parse_overrides(args.overrides))
     result = run_experiments(args.dataroot, args.version, args.out, cfg, progress=not args.quiet)
     print(result["markdown"])
     print(f"written {result['root']}/report.md")

@@ -22,10 +22,10 @@ def run_list(args) -> int:
 
 
 def run_summary(args) -> int:
-    from ..models import create_model
+    from ..models import create_model, random_init
     from ..models.summary import summarize
 
-    model = create_model(args.name, **({"preset": args.preset} if args.preset else {}))
+    model = create_model(args.name, **({"preset": args.preset} if args.preset else {}), **random_init(args.name))
     rows = summarize(model)
     width = max(len(r[0]) for r in rows)
     from ..models import has_presets
@@ -39,6 +39,12 @@ def run_summary(args) -> int:
     if original:
         line += f"; original: {original.get('descriptor_dim', '?')}-d"
         line += f" ({original['note']})" if "note" in original else ""
+    if not model.training_free():
+        r = model.recipe
+        line += (f"\ntraining recipe (`einet train` default): {r.optimizer}, lr {r.lr:g}, x{r.lr_gamma:g} every "
+                 f"{r.lr_step} epochs, {r.epochs} epochs, {r.negatives} negatives"
+                 + (f", weight decay {r.weight_decay:g}" if r.weight_decay else "")
+                 + (f", momentum {r.momentum:g}" if r.momentum else "") + f"\n  source: {r.source}")
     print(line + "\n")
     print(f"{'module':<{width}}  {'parameters':>12}  output")
     for name, n, shape in rows:

@@ -33,6 +33,8 @@ def add_config_options(parser, cls, helps: dict[str, str], base=None, choices: d
     hints = typing.get_type_hints(cls)
     for field, text in helps.items():
         default, kind = getattr(base, field), hints[field]
+        if type(None) in typing.get_args(kind):  # X | None: None means "not given" (the config fills it in)
+            kind = next(a for a in typing.get_args(kind) if a is not type(None))
         option = "--" + (names or {}).get(field, field).replace("_", "-")
         if kind is bool:
             parser.add_argument(option, dest=field, action=argparse.BooleanOptionalAction, default=default,
@@ -42,8 +44,9 @@ def add_config_options(parser, cls, helps: dict[str, str], base=None, choices: d
             parser.add_argument(option, dest=field, type=comma_list(item), default=default, metavar="A,B,...",
                                 help=f"{text} (comma-separated; default: {','.join(map(str, default)) or 'all'})")
         else:
+            shown = "the recipe's" if default is None else default
             parser.add_argument(option, dest=field, type=kind, default=default, choices=(choices or {}).get(field),
-                                help=f"{text} (default: {default})")
+                                help=f"{text} (default: {shown})")
 
 
 def config_from_args(cls, args, helps: dict[str, str], base=None, **fixed):

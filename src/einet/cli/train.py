@@ -11,10 +11,16 @@ from .options import add_config_options, config_from_args, parse_overrides
 TRAIN_HELP = {
     "model": "registered model (`einet model list`)",
     "preset": "model preset: paper or tiny",
+    "recipe": "model: each setting not given is the model's own (how its authors trained it; `einet model "
+              "summary` shows it); paper-common: the paper's recipe for every model (Adam, lr 1e-5, x0.5 every 5 "
+              "epochs, 20 epochs, the split's negatives)",
     "epochs": "training epochs",
-    "lr": "Adam learning rate",
+    "optimizer": "adam, amsgrad or sgd",
+    "lr": "learning rate",
     "lr_step": "epochs between learning-rate decays",
     "lr_gamma": "learning-rate factor at each decay",
+    "weight_decay": "weight decay (L2) of the optimiser",
+    "momentum": "SGD momentum",
     "steps_per_epoch": "fixed budget of steps per epoch (0: every training tuple once)",
     "seed": "random seed of the model's initialisation and the tuple order",
     "validate": "validation AR@N after every epoch",
@@ -26,7 +32,8 @@ TRAIN_HELP = {
     "mine_candidates": "mined: random far database frames ranked per step",
     "mine_hardest": "mined: the negatives are drawn among this many nearest candidates",
 }
-CHOICES = {"negatives": ("fixed", "mined")}
+CHOICES = {"negatives": ("fixed", "mined"), "recipe": ("model", "paper-common"),
+           "optimizer": ("adam", "amsgrad", "sgd")}
 
 
 def register(sub) -> None:
@@ -34,8 +41,9 @@ def register(sub) -> None:
 
     p = sub.add_parser("train", help="train a model on a NUSC-PR split from the preprocessing cache",
                        description="Train with tuples of 1 query + positives + negatives (the paper's batch of "
-                                   "7) and the model's own loss. Defaults are the paper's: Adam, lr 1e-5, x0.5 "
-                                   "every 5 epochs, 20 epochs. A checkpoint (safetensors + JSON) every epoch, "
+                                   "7) and the model's own loss and, by default, its own recipe (optimiser, "
+                                   "learning rate, schedule, negatives; docs/baselines.md). A checkpoint "
+                                   "(safetensors + JSON) every epoch, "
                                    "RUN/log.csv, TensorBoard events, validation AR@N; --resume continues exactly. "
                                    "Several GPUs: torchrun --nproc-per-node N -m einet train ...")
     add_dataroot_args(p)
@@ -46,17 +54,23 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="change one field of the model's preset config (repeatable), e.g. --set column_pool=2; "
                         "values are JSON (numbers, true, [2, 3]) or plain strings")
+    p.add_argument("--pretrained", default=None, metavar="imagenet|none|PATH",
+                   help="the image encoder's initialisation: imagenet (torchvision's weights from torch's cache; "
+                        "never downloaded), none (random) or a state-dict file (default: the preset's, ImageNet "
+                        "for the paper preset, random for tiny and cpu)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..models import pretrained_override
     from ..train.config import TrainConfig
     from ..train.loop import train
 
     cfg = config_from_args(TrainConfig, args, TRAIN_HELP)
+    overrides = {**parse_overrides(args.overrides), **pretrained_override(cfg.model, args.pretrained)}
     result = train(args.dataroot, args.version, args.split, args.cache, args.out, cfg, resume=args.resume,
-                   progress=not args.quiet, **parse_overrides(args.overrides))
+                   progress=not args.quiet, **overrides)
     print(json.dumps(result["epochs"][-1] if result["epochs"] else {}))
     return 0

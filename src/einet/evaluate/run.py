@@ -18,7 +18,7 @@ from ..data import FrameLoader, check_same_data
 from ..errors import EINetError
 from ..io import write_bytes, write_json
 from ..io.figures import pyplot, save_figure
-from ..models import create_model
+from ..models import create_model, random_init
 from ..nuscenes import NuScenesReader, read_image
 from ..train.checkpoint import latest_epoch, load_checkpoint
 from ..train.descriptors import describe
@@ -64,7 +64,9 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
     epoch = epoch or latest_epoch(run)
     if epoch is None:
         raise EINetError(f"{run}: no checkpoint to evaluate")
-    model = create_model(meta["model"], preset=meta["preset"], **meta.get("overrides", {}))
+    # The checkpoint replaces every weight: no ImageNet initialisation first.
+    model = create_model(meta["model"], preset=meta["preset"], **{**meta.get("overrides", {}),
+                                                                  **random_init(meta["model"])})
     load_checkpoint(run, epoch, model, expect={"model": meta["model"], "preset": meta["preset"]})
     reader = NuScenesReader(dataroot, version)
     check_same_data(reader, split, meta["cache"])

@@ -28,6 +28,10 @@ class ExperimentConfig:
     # per-model changes to it: model -> {TrainConfig field: value}.
     train: TrainConfig = TrainConfig(validate=False)
     budgets: dict = field(default_factory=dict)
+    # Model config changes for every model whose config has the key (`--set KEY=VALUE`), and the image
+    # encoders' initialisation (imagenet, none, a file; None: each preset's default).
+    overrides: dict = field(default_factory=dict)
+    pretrained: str | None = None
     curve_max_n: int = 25
     workers: int = 2
 
@@ -42,6 +46,24 @@ class ExperimentConfig:
         keys = sorted({k for b in self.budgets.values() for k in b} - set(known))
         if keys:
             raise EINetError(f"experiments: unknown budget key(s) {keys}; known: {', '.join(known)}")
+
+    def model_overrides(self, model: str) -> dict:
+        """The config overrides of `model`'s run: the `overrides` its config has, and `pretrained`."""
+        from ..models import config_fields, model_class, pretrained_override
+
+        mine = {k: v for k, v in self.overrides.items() if k in config_fields(model)}
+        if model_class(model).pretrainable:
+            mine.update(pretrained_override(model, self.pretrained))
+        return mine
+
+    def check_overrides(self) -> None:
+        """EINetError for an override key that no trained model's config has."""
+        from ..models import config_fields
+
+        known = {k for m in self.trained_models() for k in config_fields(m)}
+        unknown = sorted(set(self.overrides) - known)
+        if unknown:
+            raise EINetError(f"experiments: --set key(s) {unknown} are in no trained model's config")
 
     def train_config(self, model: str) -> TrainConfig:
         """The training settings of `model`'s run."""

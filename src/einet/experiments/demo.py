@@ -22,7 +22,7 @@ from .report import run_experiments
 # them once. A higher learning rate than the paper's 1e-5 for so few steps.
 DEMO = ExperimentConfig(
     preset="tiny", protocol="strict", tables=("I",), table1=("ot", "lcpr", "einet"), untrained=("einet",),
-    train=TrainConfig(epochs=1, steps_per_epoch=120, lr=1e-4, lr_step=100, validate=False),
+    train=TrainConfig(recipe="paper-common", epochs=1, steps_per_epoch=120, lr=1e-4, lr_step=100, validate=False),
     budgets={"ot": {"epochs": 5, "steps_per_epoch": 0}})
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from ..io import write_bytes, write_json
-from ..models import check_preset, create_model, model_class
+from ..models import check_preset, create_model, model_class, random_init
 from ..models.summary import example_batch
 from ..nuscenes.schema import LOCATION_ABBR
 from ..report.runtime import PAPER_MS, module_times
@@ -30,11 +30,18 @@ NS = (1, 5, 10, 20)
 
 def _setting(cfg: ExperimentConfig, scheme: str) -> str:
     t = cfg.train
-    budget = (f"{t.epochs} epochs" + (f" x {t.steps_per_epoch} steps" if t.steps_per_epoch else "")
-              + f", lr {t.lr:g}" + (f", {t.negatives} negatives" if t.negatives != "fixed" else ""))
+    given = ", ".join(f"{k} {getattr(t, k):g}" if isinstance(getattr(t, k), float) else f"{k} {getattr(t, k)}"
+                      for k in ("epochs", "optimizer", "lr", "lr_step", "lr_gamma", "negatives")
+                      if getattr(t, k) is not None)
+    recipe = "each model's own recipe" if t.recipe == "model" else "the paper's recipe for every model"
+    budget = (recipe + (f", {given}" if given else "")
+              + (f", {t.steps_per_epoch} steps an epoch" if t.steps_per_epoch else ""))
     extra = "; per-model budgets " + ", ".join(f"{m}: {b}" for m, b in cfg.budgets.items()) if cfg.budgets else ""
+    init = {None: f"each preset's ({'ImageNet' if cfg.preset == 'paper' else 'random'} image encoders)",
+            "imagenet": "ImageNet image encoders", "none": "random"}.get(cfg.pretrained, f"from {cfg.pretrained}")
+    sets = "; config " + ", ".join(f"{k}={v}" for k, v in cfg.overrides.items()) if cfg.overrides else ""
     return (f"NUSC-PR {scheme}, {cfg.protocol} protocol, trained on {cfg.train_location}; preset {cfg.preset}; "
-            f"{budget}{extra}; seed {t.seed}")
+            f"initialisation {init}; {budget}{extra}{sets}; seed {t.seed}")
 
 
 def _recall_rows(results: dict[str, dict], location: str, ns=NS) -> list[list[str]]:
@@ -112,7 +119,7 @@ def table3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
 
 def table4(ws: Workspace, cfg: ExperimentConfig) -> tuple[str, dict]:
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    model = create_model("einet", preset=cfg.preset).eval().to(device)
+    model = create_model("einet", preset=cfg.preset, **random_init("einet")).eval().to(device)  # timing only
     times = module_times(model, to_device(example_batch(model), device), repeat=3)
     rows = [[name, f"{ms:.1f}", f"{PAPER_MS[name]:.2f}"] for name, ms in times.items()]
     where = torch.cuda.get_device_name(device) if device.type == "cuda" else (platform.processor() or "CPU")
@@ -126,8 +133,11 @@ def table4(ws: Workspace, cfg: ExperimentConfig) -> tuple[str, dict]:
 def run_experiments(dataroot: str | Path, version: str, out: str | Path, cfg: ExperimentConfig,
                     progress: bool = True) -> dict:
     started = time.perf_counter()
+    cfg.check_overrides()
     for model in cfg.trained_models():  # before any split or cache is written
         check_preset(model, cfg.preset)
+        if model_class(model).pretrainable:  # its ImageNet weights (or file) must be there: build it once
+            create_model(model, preset=cfg.preset, **cfg.model_overrides(model))
     ws = prepare(dataroot, version, out, cfg, progress)
     sections, results = [], {}
     steps = {"I": lambda: table1(ws, cfg, progress), "fig3": lambda: figure3(ws, cfg, progress),

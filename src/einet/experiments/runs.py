@@ -31,7 +31,7 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
                 progress: bool = True) -> tuple[Path, int]:
     """The run folder and the epoch to score (a run with more epochs than asked is scored at that epoch)."""
     run = ws.root / "runs" / scheme / model
-    tc = cfg.train_config(model)
+    tc = cfg.train_config(model).resolved()
     last = latest_epoch(run)
     if last is not None and not trained_on(run, split):
         # The workspace rebuilt this split (new data or a new split format): its old runs learnt other tuples.
@@ -39,15 +39,21 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
         shutil.rmtree(run)
         last = None
     if last is not None:
+        # The resolved settings are compared (not which recipe named them); settings added since the run was
+        # made count as the paper's common recipe, which is how runs were trained before recipes.
+        skip = ("epochs", "recipe")
         wanted = msgspec.json.decode(msgspec.json.encode(tc.to_dict()))
-        # Settings added since the run was made count as their defaults, which is how it was trained.
-        defaults = msgspec.json.decode(msgspec.json.encode(TrainConfig().to_dict()))
-        stored = {**defaults, **run_info(run)["train"]}
-        if {k: v for k, v in stored.items() if k != "epochs"} != {k: v for k, v in wanted.items() if k != "epochs"}:
+        defaults = TrainConfig(model=model, recipe="paper-common").resolved().to_dict()
+        stored = {**msgspec.json.decode(msgspec.json.encode(defaults)), **run_info(run)["train"]}
+        if {k: v for k, v in stored.items() if k not in skip} != {k: v for k, v in wanted.items() if k not in skip}:
             raise EINetError(f"{run} was trained with other settings ({stored}); delete it or use another --out")
+        if run_info(run).get("overrides", {}) != msgspec.json.decode(msgspec.json.encode(cfg.model_overrides(model))):
+            raise EINetError(f"{run} was trained with model overrides {run_info(run).get('overrides')}, not "
+                             f"{cfg.model_overrides(model)}; delete it or use another --out")
         if last >= tc.epochs:
             return run, tc.epochs
-    train(ws.dataroot, ws.version, split, ws.cache, run, tc, resume=last is not None, progress=progress)
+    train(ws.dataroot, ws.version, split, ws.cache, run, tc, resume=last is not None, progress=progress,
+          **cfg.model_overrides(model))
     return run, tc.epochs
 
 
@@ -80,7 +86,8 @@ def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, 
     if old is not None and old.get("model_code") == code:
         return old
     torch.manual_seed(cfg.train.seed)
-    net = create_model(model) if model_class(model).training_free() else create_model(model, preset=cfg.preset)
+    net = (create_model(model) if model_class(model).training_free() else
+           create_model(model, preset=cfg.preset, **cfg.model_overrides(model)))
     loader = FrameLoader(NuScenesReader(ws.dataroot, ws.version), ws.cache)
     if untrained:
         loader.check_model(net, model)

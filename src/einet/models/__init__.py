@@ -3,13 +3,16 @@
 from .registry import (
     check_preset,
     code_fingerprint,
+    config_fields,
     create_model,
     has_presets,
     list_models,
     model_class,
+    pretrained_override,
+    random_init,
     register_model,
     training_free_models,
 )
 
-__all__ = ["check_preset", "code_fingerprint", "create_model", "has_presets", "list_models", "model_class",
-           "register_model", "training_free_models"]
+__all__ = ["check_preset", "code_fingerprint", "config_fields", "create_model", "has_presets", "list_models",
+           "model_class", "pretrained_override", "random_init", "register_model", "training_free_models"]

@@ -12,7 +12,9 @@
 - `original`: facts about the original code's model (descriptor size, parameters) for `einet model summary`;
 - `modality`: the sensors the descriptor uses, "L", "C" or "L+C" (the tables' Modality column);
 - `presets`: the size presets its factory takes (`paper`, `tiny`; none for training-free descriptors);
-- `training_free()`: True for descriptors without a training loss.
+- `training_free()`: True for descriptors without a training loss;
+- `pretrainable`: its config's `pretrained` picks the image encoder's initialisation (ImageNet, a file, none);
+- `recipe`: how its authors trained it (recipe.py), the default of `einet train`.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import torch
 from torch import nn
 
 from ..errors import EINetError
+from .recipe import PAPER_COMMON, Recipe
 
 
 class PlaceModel(nn.Module):
@@ -33,6 +36,8 @@ class PlaceModel(nn.Module):
     original: dict = {}
     modality: str = ""
     presets: tuple[str, ...] = ("paper", "tiny")
+    recipe: Recipe = PAPER_COMMON
+    pretrainable: bool = False  # its config has `pretrained` (an ImageNet-initialisable image encoder)
 
     def __init__(self):
         super().__init__()
@@ -41,6 +46,12 @@ class PlaceModel(nn.Module):
     @classmethod
     def training_free(cls) -> bool:
         return cls.training_loss is PlaceModel.training_loss
+
+    @property
+    def initialisation(self) -> str:
+        """How the image encoder started: "imagenet", "random" or the weights file (recorded in run.json)."""
+        pretrained = getattr(getattr(self, "cfg", None), "pretrained", False) if self.pretrainable else False
+        return "imagenet" if pretrained is True else str(pretrained) if pretrained else "random"
 
     @property
     def image_size(self) -> tuple[int, int] | None:

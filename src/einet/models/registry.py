@@ -42,6 +42,15 @@ def model_class(name: str) -> type:
     return typing.get_type_hints(_factory(name))["return"]
 
 
+def config_fields(name: str) -> tuple[str, ...]:
+    """The fields of model `name`'s config dataclass (what `create_model` overrides may set); () without one."""
+    import dataclasses
+    import typing
+
+    cfg = typing.get_type_hints(model_class(name).__init__).get("cfg")
+    return tuple(f.name for f in dataclasses.fields(cfg)) if cfg is not None else ()
+
+
 def training_free_models() -> list[str]:
     """The training-free descriptors, in the order they were registered."""
     _import_all()
@@ -70,6 +79,23 @@ def create_model(name: str, **overrides):
         return factory(**overrides)
     except TypeError as err:  # an unknown keyword
         raise EINetError(f"model {name!r}: {err}") from None
+
+
+def random_init(name: str) -> dict:
+    """The override that skips a model's ImageNet initialisation: for timing, summaries and models whose
+    weights a checkpoint replaces (none for models without an ImageNet encoder)."""
+    return {"pretrained": False} if model_class(name).pretrainable else {}
+
+
+def pretrained_override(name: str, choice: str | None) -> dict:
+    """`--pretrained imagenet|none|PATH` as model `name`'s override ({} for None: the preset's default)."""
+    if choice is None:
+        return {}
+    if not model_class(name).pretrainable:
+        if choice == "none":
+            return {}
+        raise EINetError(f"model {name!r} has no ImageNet image encoder; --pretrained {choice} does not apply to it")
+    return {"pretrained": {"imagenet": True, "none": False}.get(choice, choice)}
 
 
 def check_preset(name: str, preset: str | None) -> None:

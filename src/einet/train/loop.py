@@ -81,8 +81,11 @@ def check_same_settings(run: Path, meta: dict) -> None:
     asked = msgspec.json.decode(msgspec.json.encode(meta))
     changed = [f"{k}: {stored.get(k)!r} -> {asked[k]!r}" for k in ("model", "preset", "overrides")
                if stored.get(k) != asked[k]]
-    changed += [f"{k}: {stored.get('train', {}).get(k)!r} -> {v!r}" for k, v in asked["train"].items()
-                if k not in (*RESUMABLE, "model", "preset") and stored.get("train", {}).get(k) != v]
+    # Runs made before recipes were trained with the paper's common one; which recipe named a value is moot.
+    before = TrainConfig(model=asked["model"], recipe="paper-common").resolved().to_dict()
+    trained = {**msgspec.json.decode(msgspec.json.encode(before)), **stored.get("train", {})}
+    changed += [f"{k}: {trained.get(k)!r} -> {v!r}" for k, v in asked["train"].items()
+                if k not in (*RESUMABLE, "model", "preset", "recipe") and trained.get(k) != v]
     if changed:
         raise EINetError(f"{run} was trained with other settings ({'; '.join(changed)}); resume with the same "
                          "ones, or train into another --out")
@@ -128,6 +131,13 @@ def check_trained_on(run: Path, split: Path) -> None:
                          f"{current[:16]} (rebuilt or another split); delete the run or use another --out")
 
 
+def make_optimizer(params: list, cfg: TrainConfig) -> torch.optim.Optimizer:
+    """The recipe's optimiser (cfg resolved)."""
+    if cfg.optimizer == "sgd":
+        return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay, amsgrad=cfg.optimizer == "amsgrad")
+
+
 def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Path, run: str | Path,
           cfg: TrainConfig, resume: bool = False, progress: bool = True, **model_overrides) -> dict:
     run, split = Path(run), Path(split)
@@ -137,9 +147,11 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     if model_class(cfg.model).training_free():
         raise EINetError(f"model {cfg.model!r} is training-free (no loss to train); evaluate it with einet evaluate")
     model = create_model(cfg.model, preset=cfg.preset, **model_overrides)
+    cfg = cfg.resolved()  # the recipe's settings filled in: what run.json records
     manifest = load_manifest(split)
     # Paths resolved: `einet evaluate` may run from another folder.
     meta = {"model": cfg.model, "preset": cfg.preset, "overrides": model_overrides, "train": cfg.to_dict(),
+            "initialisation": model.initialisation,
             "split": str(split.resolve()), "split_sha256": manifest["content_sha256"],
             "cache": str(Path(cache).resolve())}
     reader = NuScenesReader(dataroot, version)
@@ -161,7 +173,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
         miner = NegativeMiner(split, cfg.locations or split_cfg["locations"], negatives, cfg.mine_candidates,
                               cfg.mine_hardest)
     model.to(dist.device)  # before the optimiser, so resumed optimiser state lands on the same device
-    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
+    optimizer = make_optimizer([p for p in model.parameters() if p.requires_grad], cfg)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step, gamma=cfg.lr_gamma)
     start = 0
     if resume:

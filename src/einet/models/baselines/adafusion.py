@@ -26,6 +26,7 @@ from torch import nn
 from ..base import PlaceModel
 from ..losses import pairwise_margin_loss, split_tuples
 from ..presets import preset_config
+from ..recipe import Recipe
 from ..registry import register_model
 
 
@@ -116,6 +117,9 @@ class Branch(nn.Module):
 
 class AdaFusion(PlaceModel):
     modality = "L+C"
+    recipe = Recipe(optimizer="amsgrad", lr=1e-3, weight_decay=1e-3, lr_gamma=1.0,
+                    source="AdaFusion train: Adam (AMSGrad) 1e-3, wd 1e-3, ReduceLROnPlateau (here: constant), "
+                           "epochs not stated (here: 20)")
     presets = tuple(PRESETS)
     required_inputs = ("images", "occupancy")
     descriptor_norm = None

@@ -26,6 +26,7 @@ from ..layers.netvlad import NetVLADLoupe
 from ..layers.overlap import OverlapModule, pool_columns
 from ..losses import lazy_triplet_loss, split_tuples
 from ..presets import preset_config
+from ..recipe import Recipe
 from ..registry import register_model
 
 
@@ -53,6 +54,8 @@ PRESETS = {"paper": CVTNetConfig(),
 
 class CVTNet(PlaceModel):
     modality = "L"
+    recipe = Recipe(lr=5e-6, lr_step=5, lr_gamma=0.9, epochs=49,
+                    source="CVTNet train/train_cvtnet.py: Adam 5e-6, StepLR(5, 0.9), epochs 1-49, no mining")
     presets = tuple(PRESETS)
     required_inputs = ("range_bev",)
     descriptor_norm = math.sqrt(3)

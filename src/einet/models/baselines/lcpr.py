@@ -26,6 +26,7 @@ from ..layers.netvlad import NetVLADLoupe
 from ..layers.overlap import pool_columns
 from ..losses import split_tuples, triplet_margin_loss
 from ..presets import preset_config
+from ..recipe import Recipe
 from ..registry import register_model
 
 
@@ -43,7 +44,7 @@ class LCPRConfig:
     margin: float = 0.5
 
 
-PRESETS = {"paper": LCPRConfig(),
+PRESETS = {"paper": LCPRConfig(pretrained=True),  # ImageNet ResNet-18, as the original
            "tiny": LCPRConfig(image_height=64, image_width=176, column_pool=4, head_dim=64, clusters=8,
                               branch_dim=32),
            # Trains on a CPU in the learning benchmark (benchmarks/train_step.py: over 5x cheaper a step than
@@ -109,6 +110,10 @@ class ECA(nn.Module):
 
 class LCPR(PlaceModel):
     modality = "L+C"
+    pretrainable = True  # `pretrained`: an ImageNet encoder (the paper preset's default)
+    recipe = Recipe(lr=1e-5, lr_step=6, lr_gamma=0.5, epochs=119, negatives="mined",
+                    source="LCPR train.py: Adam 1e-5, StepLR(6, 0.5), epochs 1-119, negatives mined in "
+                           "feature space (the closest far frames)")
     presets = tuple(PRESETS)
     required_inputs = ("images", "lidar_range")
     original = {"descriptor_dim": 256}

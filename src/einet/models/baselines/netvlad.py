@@ -27,6 +27,7 @@ from ..layers.backbones import vgg_features
 from ..layers.netvlad import NetVLAD
 from ..losses import split_tuples, triplet_margin_loss
 from ..presets import preset_config
+from ..recipe import Recipe
 from ..registry import register_model
 
 
@@ -46,13 +47,19 @@ class NetVLADConfig:
 
 _TINY = dict(image_height=64, image_width=176, encoder=(16, "M", 32, "M", 64, "M", 64), clusters=8,
              kmeans_frames=40)
-PRESETS = {"paper": NetVLADConfig(), "tiny": NetVLADConfig(**_TINY)}
-MR_PRESETS = {"paper": NetVLADConfig(scales=(1, 2, 4), trainable_layers=12),
+# The paper presets start from ImageNet's VGG16, as both originals.
+PRESETS = {"paper": NetVLADConfig(pretrained=True), "tiny": NetVLADConfig(**_TINY)}
+MR_PRESETS = {"paper": NetVLADConfig(scales=(1, 2, 4), trainable_layers=12, pretrained=True),
               "tiny": NetVLADConfig(scales=(1, 2, 4), **_TINY)}
 
 
 class CameraNetVLAD(PlaceModel):
     modality = "C"
+    pretrainable = True  # `pretrained`: an ImageNet encoder (the paper preset's default)
+    recipe = Recipe(optimizer="sgd", lr=1e-4, momentum=0.9, weight_decay=1e-3, lr_step=5, lr_gamma=0.5,
+                    epochs=30, negatives="mined",
+                    source="Nanne/pytorch-NetVlad main.py (MultiRes-NetVLAD follows it): SGD 1e-4, momentum 0.9, "
+                           "wd 1e-3, StepLR(5, 0.5), 30 epochs, hard negatives mined")
     presets = tuple(PRESETS)
     required_inputs = ("images",)
     original = {"descriptor_dim": 64 * 512}

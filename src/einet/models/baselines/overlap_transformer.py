@@ -20,6 +20,7 @@ from ..layers.netvlad import NetVLADLoupe
 from ..layers.overlap import OverlapModule, pool_columns
 from ..losses import lazy_triplet_loss, split_tuples
 from ..presets import preset_config
+from ..recipe import Recipe
 from ..registry import register_model
 
 
@@ -43,6 +44,9 @@ PRESETS = {"paper": OTConfig(),
 
 class OverlapTransformer(PlaceModel):
     modality = "L"
+    recipe = Recipe(lr=5e-6, lr_step=5, lr_gamma=0.9, epochs=99,
+                    source="OverlapTransformer train/training_overlap_transformer_kitti.py: Adam 5e-6, "
+                           "StepLR(5, 0.9), epochs 1-99; overlap positives, no mining")
     presets = tuple(PRESETS)
     required_inputs = ("lidar_range",)
     original = {"descriptor_dim": 256, "note": "released code also holds ~29.5 M unused Linear parameters"}

@@ -23,6 +23,8 @@ class EINetConfig:
     min_depth: float = 0.1
     max_depth: float = 80.0
     pseudo_range_height: int = 352
+    pseudo_fov_deg: tuple[float, float] = (10.0, -30.0)  # (up, down) of the pseudo range image, the LiDAR's
+    pseudo_outside: str = "drop"  # camera points outside that field of view: "drop" or "clamp" (edge rows)
     range_width: int = 1056
     lidar_height: int = 32
     column_pool: int = 1  # >1 pools range-image columns before the OT modules (tiny preset)
@@ -36,6 +38,8 @@ class EINetConfig:
     appearance: bool = True  # False: EINet-rC, the LiDAR branch reads the range only
     depth_supervision: bool = True  # False: EINet-rL (lambda_d = 0)
     loss_weights: dict = field(default_factory=lambda: {"depth": 0.01, "triplet": 1.0, "reprojection": 0.01})
+    depth_reduction: str = "mean"  # L_d over its points: "mean" (the weights' scale) or "sum" (as printed)
+    reprojection_reduction: str = "mean"  # L_r over its pixels, likewise
     margin: float = 0.5
     negative_reduction: str = "sum"  # lazy triplet: "sum" over negatives (OT's code) or "max"
 
@@ -45,12 +49,20 @@ class EINetConfig:
         if self.image_height % 32 or self.image_width % 32:
             raise EINetError("EINet config: 'image_height' and 'image_width' must be multiples of 32 "
                              f"(the encoder's stride), got {self.image_height} x {self.image_width}")
+        for name in ("depth_reduction", "reprojection_reduction"):
+            if getattr(self, name) not in ("mean", "sum"):
+                raise EINetError(f"EINet config: {name!r} must be mean or sum, got {getattr(self, name)!r}")
+        if self.pseudo_outside not in ("clamp", "drop"):
+            raise EINetError(f"EINet config: 'pseudo_outside' must be clamp or drop, got {self.pseudo_outside!r}")
+        if len(self.pseudo_fov_deg) != 2 or not self.pseudo_fov_deg[0] > self.pseudo_fov_deg[1]:
+            raise EINetError(f"EINet config: 'pseudo_fov_deg' must be (up, down) with up > down, got "
+                             f"{self.pseudo_fov_deg!r}")
         if self.negative_reduction not in ("sum", "max"):
             raise EINetError(f"EINet config: 'negative_reduction' must be sum or max, got {self.negative_reduction!r}")
 
 
 PRESETS = {
-    "paper": EINetConfig(),
+    "paper": EINetConfig(pretrained=True),  # ImageNet ResNet-34, "following SurroundDepth"
     "tiny": EINetConfig(image_height=96, image_width=160, encoder="resnet18", cvt_grid=(3, 5), cvt_blocks=1,
                         cvt_heads=2, decoder_channels=(8, 16, 32, 64, 128), pseudo_range_height=64,
                         column_pool=4, d_model=64, ot_heads=2, ot_feedforward=128, cross_heads=2, clusters=8,

@@ -1,7 +1,9 @@
 """torchvision backbones with ImageNet weights from torch's cache or a local file (nothing downloaded here).
 
-`pretrained`: False = random init; True = torchvision's ImageNet weights (its cache, else a download); a path =
-a saved state dict (.pth read with weights_only=True, or .safetensors) of the same architecture.
+`pretrained`: False = random init; True = torchvision's ImageNet weights, read from torch's cache
+($TORCH_HOME/hub/checkpoints, where torchvision puts them) and an EINetError saying how to get them when they
+are not there; a path = a saved state dict (.pth read with weights_only=True, or .safetensors) of the same
+architecture.
 """
 
 from __future__ import annotations
@@ -53,11 +55,9 @@ def torchvision_backbone(name: str, pretrained: bool | str = False) -> nn.Module
         return LightResNet(LIGHT[name])
     if name not in _WEIGHTS:
         raise EINetError(f"unknown backbone {name!r}; choose one of {sorted([*_WEIGHTS, *LIGHT])}")
-    if pretrained is True:
-        return getattr(torchvision.models, name)(weights=getattr(torchvision.models, _WEIGHTS[name]).DEFAULT)
     net = getattr(torchvision.models, name)(weights=None)
     if pretrained:
-        path = Path(pretrained)
+        path = imagenet_weights_file(name) if pretrained is True else Path(pretrained)
         if not path.is_file():
             raise EINetError(f"{path}: backbone weights not found")
         if path.suffix == ".safetensors":
@@ -70,6 +70,19 @@ def torchvision_backbone(name: str, pretrained: bool | str = False) -> nn.Module
         if missing:
             raise EINetError(f"{path}: not a {name} state dict (missing {missing[:3]}...)")
     return net
+
+
+def imagenet_weights_file(name: str) -> Path:
+    """The file torchvision keeps `name`'s ImageNet weights in (torch's hub cache); EINetError when absent."""
+    weights = getattr(torchvision.models, _WEIGHTS[name]).DEFAULT
+    path = Path(torch.hub.get_dir()) / "checkpoints" / Path(weights.url).name
+    if not path.is_file():
+        raise EINetError(
+            f"{name}'s ImageNet weights are not in torch's cache ({path}) and nothing is downloaded at run time. "
+            f"On a machine with internet run: python -c \"import torchvision; torchvision.models.{name}(weights="
+            f"'{weights}')\" and copy {path.name} to {path.parent} (or set TORCH_HOME); or pass "
+            f"--pretrained PATH to a saved state dict, or --pretrained none for a random initialisation")
+    return path
 
 
 def vgg_features(channels: tuple, pretrained: bool | str = False) -> nn.Sequential:
