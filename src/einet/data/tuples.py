@@ -37,10 +37,8 @@ class FrameLoader:
         self.height, self.width = manifest["config"]["image_height"], manifest["config"]["image_width"]
         self.frames = {f.sample_token: f for f in reader.frames()}
 
-    def _images(self, frame, size: tuple[int, int]) -> torch.Tensor:
-        views = [np.asarray(Image.fromarray(read_image(self.reader.path(c))).resize(size, Image.BILINEAR))
-                 for c in frame.cameras]
-        return normalise_images(np.stack(views))
+    def _rgb(self, frame) -> list[np.ndarray]:
+        return [read_image(self.reader.path(c)) for c in frame.cameras]
 
     def check_model(self, model, name: str) -> None:
         """Refuse a model whose camera geometry needs another working resolution than the cache's."""
@@ -66,19 +64,31 @@ class FrameLoader:
         frame = self.frames[token]
         record = load_record(self.cache, token) if set(keys) & FROM_CACHE else None
         points = read_lidar(self.reader.path(frame.lidar)) if set(keys) & FROM_POINTS else None
-        make = {
-            "images": lambda: self._images(frame, size),
-            "lidar_range": lambda: torch.from_numpy(rendered_from_record(record)),
-            "sparse_depth": lambda: torch.from_numpy(sparse_to_dense(record, 6, self.height, self.width)),
-            "calib": lambda: {"intrinsics": torch.from_numpy(record["intrinsics"]),
-                              "cam_to_lidar": torch.from_numpy(record["cam_to_lidar"]),
-                              "lidar_to_ego": torch.from_numpy(frame.lidar.sensor_to_ego.astype(np.float32))},
-            "pose": lambda: torch.from_numpy(frame.lidar.sensor_to_global.astype(np.float32)),
-            "points": lambda: torch.from_numpy(points[:, :4]),
-            "range_bev": lambda: torch.from_numpy(cvtnet_inputs(points)),
-            "occupancy": lambda: torch.from_numpy(occupancy_grid(points)),
-        }
-        return {k: make[k]() for k in keys}
+        return frame_inputs(frame, keys, size, (self.height, self.width), record, points, lambda: self._rgb(frame))
+
+
+def resized_images(rgb: list[np.ndarray], size: tuple[int, int]) -> torch.Tensor:
+    """Six (H, W, 3) uint8 views -> (6, 3, h, w) ImageNet-normalised at size (w, h)."""
+    return normalise_images(np.stack([np.asarray(Image.fromarray(v).resize(size, Image.BILINEAR)) for v in rgb]))
+
+
+def frame_inputs(frame, keys, size: tuple[int, int], cache_size: tuple[int, int], record: dict | None,
+                 points: np.ndarray | None, rgb) -> dict:
+    """One frame's batch entries `keys` from its cache record (or one made from the sensors), its scan and
+    `rgb()`, the decoded views (called only when images are asked for). cache_size: the record's (H, W)."""
+    make = {
+        "images": lambda: resized_images(rgb(), size),
+        "lidar_range": lambda: torch.from_numpy(rendered_from_record(record)),
+        "sparse_depth": lambda: torch.from_numpy(sparse_to_dense(record, 6, *cache_size)),
+        "calib": lambda: {"intrinsics": torch.from_numpy(record["intrinsics"]),
+                          "cam_to_lidar": torch.from_numpy(record["cam_to_lidar"]),
+                          "lidar_to_ego": torch.from_numpy(frame.lidar.sensor_to_ego.astype(np.float32))},
+        "pose": lambda: torch.from_numpy(frame.lidar.sensor_to_global.astype(np.float32)),
+        "points": lambda: torch.from_numpy(points[:, :4]),
+        "range_bev": lambda: torch.from_numpy(cvtnet_inputs(points)),
+        "occupancy": lambda: torch.from_numpy(occupancy_grid(points)),
+    }
+    return {k: make[k]() for k in keys}
 
 
 def collate(frames: list[dict]) -> dict:

@@ -62,6 +62,13 @@ def frame_record(dataroot: str | Path, frame: Frame, cfg: CacheConfig) -> dict[s
     """Everything the cache holds for one frame."""
     points = read_lidar(sensor_path(dataroot, frame.lidar))
     images = np.stack([read_image(sensor_path(dataroot, c)) for c in frame.cameras])
+    return record_from_sensors(frame, points, images, cfg)
+
+
+def record_from_sensors(frame: Frame, points: np.ndarray, images: np.ndarray, cfg: CacheConfig,
+                        depth_targets: bool = True) -> dict[str, np.ndarray]:
+    """The cache record of a frame from its decoded scan (N, 5) and images (6, H, W, 3); without
+    `depth_targets` (inference: only the training loss reads them) the depth arrays are left out."""
     cam_to_lidar = np.stack([frame.camera_to_lidar(i) for i in range(len(frame.cameras))])
     lidar_to_cams = np.stack([invert_transform(t) for t in cam_to_lidar])
     native = np.stack([c.intrinsics for c in frame.cameras])
@@ -71,10 +78,12 @@ def frame_record(dataroot: str | Path, frame: Frame, cfg: CacheConfig) -> dict[s
     rendered = rendered_range_image(points, images, native, lidar_to_cams, projection=projection)
     sx, sy = cfg.image_width / w, cfg.image_height / h
     work = np.stack([scaled_intrinsics(k, (w, h), (cfg.image_width, cfg.image_height)) for k in native])
-    index, value = sparse_depth_targets(projection.scaled(sx, sy), cfg.image_height, cfg.image_width)
-    return {"range": rendered[0], "rgbv": _to_uint8(rendered[1:]), "depth_index": index.astype(np.int32),
-            "depth_value": value.astype(np.float16), "intrinsics": work.astype(np.float32),
-            "cam_to_lidar": cam_to_lidar.astype(np.float32)}
+    record = {"range": rendered[0], "rgbv": _to_uint8(rendered[1:]), "intrinsics": work.astype(np.float32),
+              "cam_to_lidar": cam_to_lidar.astype(np.float32)}
+    if depth_targets:
+        index, value = sparse_depth_targets(projection.scaled(sx, sy), cfg.image_height, cfg.image_width)
+        record.update(depth_index=index.astype(np.int32), depth_value=value.astype(np.float16))
+    return record
 
 
 def _to_uint8(channels: np.ndarray) -> np.ndarray:

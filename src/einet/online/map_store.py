@@ -1,0 +1,161 @@
+"""The map database on disk: descriptors of earlier drives with where and when each was taken.
+
+    MAP/manifest.json        format, the model that made the descriptors (name, preset, config overrides,
+                             weights sha256), descriptor size, count, locations, scenes, the index and its
+                             parameters, every file's size and sha256, and a content hash over all of it
+    MAP/gen-NNNNNN/          the current generation:
+        descriptors.npy      (N, D) float32, opened memory-mapped
+        tokens.npy           (N,) S64 sample tokens
+        poses.npy            (N, 4) float64 x, y, z (m, global) and yaw (rad) of the ego
+        timestamps.npy       (N,) int64 microseconds
+        scenes.npy           (N,) int32 index into manifest "scenes"; locations.npy (N,) int16 likewise
+        index.faiss / qdrant/   the approximate index, when one was chosen
+
+A build or an extension writes a whole new generation beside the current one, then replaces manifest.json
+atomically (the switch), then removes the old generation: an interrupted write leaves the previous map
+intact. NumPy files are read with allow_pickle=False; nothing is pickled.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import EINetError
+from ..io import read_json, write_json
+from .index import open_backend
+
+FORMAT = "einet-map/1"
+COLUMNS = ("descriptors", "tokens", "poses", "timestamps", "scenes", "locations")
+
+
+@dataclass(frozen=True)
+class Match:
+    """A map entry retrieved for a query: where it was taken and how far its descriptor is (L2)."""
+
+    row: int
+    token: str
+    location: str
+    scene: str
+    x: float
+    y: float
+    z: float
+    yaw: float
+    timestamp: int
+    distance: float
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def content_hash(manifest: dict) -> str:
+    body = {k: v for k, v in manifest.items() if k != "content_sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+class PlaceMap:
+    """An opened map: its columns (descriptors memory-mapped) and its search backend."""
+
+    def __init__(self, path: Path, manifest: dict, columns: dict, backend):
+        self.path, self.manifest, self.backend = path, manifest, backend
+        self.descriptors = columns["descriptors"]
+        self.tokens = columns["tokens"]
+        self.poses = columns["poses"]
+        self.timestamps = columns["timestamps"]
+        self.scene_ids, self.location_ids = columns["scenes"], columns["locations"]
+
+    @property
+    def dim(self) -> int:
+        return int(self.manifest["descriptor_dim"])
+
+    @property
+    def model(self) -> dict:
+        return self.manifest["model"]
+
+    def __len__(self) -> int:
+        return int(self.manifest["count"])
+
+    @classmethod
+    def open(cls, path: str | Path, verify: bool = True) -> PlaceMap:
+        """Open MAP; with `verify`, every file's sha256 is checked against the manifest (a truncated or
+        edited map is refused, naming the file)."""
+        path = Path(path)
+        manifest = read_json(path / "manifest.json", "map manifest", "build the map with `einet map build`")
+        if manifest.get("format") != FORMAT:
+            raise EINetError(f"{path / 'manifest.json'}: not an einet map (format {manifest.get('format')!r}, "
+                             f"expected {FORMAT!r})")
+        if manifest.get("content_sha256") != content_hash(manifest):
+            raise EINetError(f"{path / 'manifest.json'}: edited (its content hash does not match)")
+        gen = path / manifest["generation"]
+        for name, info in manifest["files"].items():
+            file = gen / name
+            if not file.is_file() or file.stat().st_size != info["bytes"]:
+                raise EINetError(f"{file}: missing or truncated ({file.stat().st_size if file.is_file() else 0} "
+                                 f"bytes, the manifest says {info['bytes']})")
+            if verify and file_sha256(file) != info["sha256"]:
+                raise EINetError(f"{file}: content changed since the map was written (sha256 mismatch)")
+        if not manifest["count"]:
+            raise EINetError(f"{path}: the map is empty (no entries)")
+        columns = {c: np.load(gen / f"{c}.npy", mmap_mode="r" if c == "descriptors" else None, allow_pickle=False)
+                   for c in COLUMNS}
+        backend = open_backend(gen, manifest["index"]["kind"], manifest["index"]["params"], columns["descriptors"])
+        return cls(path, manifest, columns, backend)
+
+    def entry(self, row: int, distance: float = float("nan")) -> Match:
+        x, y, z, yaw = (float(v) for v in self.poses[row])
+        return Match(int(row), self.tokens[row].decode(), self.manifest["locations"][self.location_ids[row]],
+                     self.manifest["scenes"][self.scene_ids[row]], x, y, z, yaw, int(self.timestamps[row]),
+                     float(distance))
+
+    def search(self, descriptors: np.ndarray, k: int = 5) -> list[list[Match]]:
+        """The k nearest entries of each (D,) or (Q, D) descriptor, nearest first."""
+        queries = np.atleast_2d(np.asarray(descriptors, np.float32))
+        if queries.shape[1] != self.dim:
+            raise EINetError(f"{self.path}: query descriptors are {queries.shape[1]}-d, the map's {self.dim}-d")
+        dist, ids = self.backend.search(queries, k)
+        return [[self.entry(i, np.sqrt(max(d, 0.0))) for d, i in zip(dr, ir) if i >= 0] for dr, ir in zip(dist, ids)]
+
+
+def write_map(path: str | Path, model: dict, columns: dict, index: dict, scenes: list[str], locations: list[str],
+              make_backend, first_new: int = 0, previous: PlaceMap | None = None) -> PlaceMap:
+    """Write a new generation of MAP holding `columns` (all rows), index rows `first_new:` into the backend
+    `make_backend(folder)` returns (holding the previous generation's rows), switch the manifest, drop the
+    previous generation."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    number = 1 + max([int(p.name[4:10]) for p in path.glob("gen-[0-9]*") if p.name[4:10].isdigit()] or [0])
+    gen = path / f"gen-{number:06d}"
+    staging = path / f"{gen.name}.partial"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    if previous is not None and index["kind"] == "qdrant" and not index["params"].get("url"):
+        shutil.copytree(previous.path / previous.manifest["generation"] / "qdrant", staging / "qdrant")
+    for name in COLUMNS:
+        np.save(staging / f"{name}.npy", columns[name], allow_pickle=False)
+    vectors = np.load(staging / "descriptors.npy", mmap_mode="r")
+    backend = make_backend(staging)
+    backend.add(vectors[first_new:], vectors)
+    extra = backend.save(staging)
+    files = [f"{c}.npy" for c in COLUMNS] + extra
+    manifest = {"format": FORMAT, "generation": gen.name, "model": model,
+                "descriptor_dim": int(columns["descriptors"].shape[1]), "count": int(len(columns["tokens"])),
+                "locations": locations, "scenes": scenes, "index": index,
+                "files": {f: {"bytes": (staging / f).stat().st_size, "sha256": file_sha256(staging / f)}
+                          for f in files}}
+    manifest["content_sha256"] = content_hash(manifest)
+    staging.rename(gen)
+    write_json(path / "manifest.json", manifest)  # the switch: atomic
+    for old in path.glob("gen-*"):
+        if old != gen:
+            shutil.rmtree(old, ignore_errors=True)
+    return PlaceMap.open(path, verify=False)
