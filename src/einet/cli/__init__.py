@@ -7,11 +7,11 @@ import sys
 
 from .. import __version__
 from ..errors import EINetError
-from . import benchmark, demo, evaluate, experiments, info, model, online, preprocess, show, synth, train
+from . import benchmark, demo, evaluate, experiments, export, info, model, online, preprocess, show, synth, train
 from .common import infer_version
 
 # Each module exposes `register(subparsers)`, which adds its subcommand and sets `func`.
-COMMANDS = (demo, synth, info, show, benchmark, preprocess, model, train, evaluate, experiments, online)
+COMMANDS = (demo, synth, info, show, benchmark, preprocess, model, train, evaluate, experiments, online, export)
 
 
 def build_parser() -> argparse.ArgumentParser:

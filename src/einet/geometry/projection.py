@@ -74,10 +74,15 @@ def back_project(depth, intrinsics):
     dev = _device(depth)
     u = xp.astype(xp.arange(w, device=dev), depth.dtype) + 0.5
     v = xp.astype(xp.arange(h, device=dev), depth.dtype) + 0.5
-    pixels = xp.stack([xp.reshape(xp.broadcast_to(u[None, :], (h, w)), (-1,)),
-                       xp.reshape(xp.broadcast_to(v[:, None], (h, w)), (-1,)),
-                       xp.ones(h * w, dtype=depth.dtype, device=dev)], axis=-1)  # (H*W, 3)
-    rays = pixels @ xp.matrix_transpose(xp.linalg.inv(intrinsics))  # (..., H*W, 3), z = 1
+    u = xp.reshape(xp.broadcast_to(u[None, :], (h, w)), (-1,))
+    v = xp.reshape(xp.broadcast_to(v[:, None], (h, w)), (-1,))
+    # K is upper triangular (fx, skew, cx / fy, cy / 1): its inverse in closed form, which ONNX can export
+    # (it has no general matrix inverse).
+    fx, skew, cx = (intrinsics[..., 0, i][..., None] for i in range(3))
+    fy, cy = intrinsics[..., 1, 1][..., None], intrinsics[..., 1, 2][..., None]
+    y = (v - cy) / fy
+    x = (u - cx - skew * y) / fx
+    rays = xp.stack([x, y, xp.ones_like(x)], axis=-1)  # (..., H*W, 3), z = 1
     return rays * xp.reshape(depth, (*depth.shape[:-2], h * w, 1))
 
 

@@ -1,0 +1,40 @@
+"""`einet export`: a model's inference graph as ONNX, checked against PyTorch with onnxruntime."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export", help="export a model's inference graph (one frame -> descriptor) to ONNX",
+                       description="Exports the graph for one frame (batch size 1) with flat tensor inputs named "
+                                   "after the batch keys, and checks onnxruntime's descriptor against PyTorch's "
+                                   "(cosine) on an example frame. Models that read raw point lists (scan context, "
+                                   "the handcrafted fusion) cannot be exported.")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--run", help="a training run folder (its latest checkpoint, or --epoch)")
+    which.add_argument("--model", help="a registered model as built (its initialisation)")
+    p.add_argument("--epoch", type=int, default=None, help="with --run: the checkpoint's epoch")
+    p.add_argument("--preset", default=None, help="with --model: its preset (default: paper)")
+    p.add_argument("--format", default="onnx", choices=("onnx",), help="export format (default: onnx)")
+    p.add_argument("--out", required=True, help="file to write (.onnx)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from ..models.summary import example_batch
+    from ..online import PlaceRecognizer
+    from ..online.export import export_onnx, input_names, onnx_descriptor
+
+    recognizer = (PlaceRecognizer.from_run(args.run, args.epoch) if args.run else
+                  PlaceRecognizer.from_model(args.model, args.preset))
+    model = recognizer.model
+    batch = example_batch(model)
+    path = export_onnx(model, batch, args.out, recognizer.name)
+    ours = onnx_descriptor(path, batch, model.required_inputs)
+    theirs = recognizer.describe({k: (v[:1] if not isinstance(v, dict) else {c: t[:1] for c, t in v.items()})
+                                  for k, v in batch.items()})
+    cosine = float((ours * theirs).sum() / (np.linalg.norm(ours) * np.linalg.norm(theirs)))
+    print(f"written {path} ({path.stat().st_size / 1e6:.1f} MB); inputs {', '.join(input_names(model.required_inputs))}"
+          f"; onnxruntime vs torch cosine {cosine:.6f}")
+    return 0
