@@ -51,7 +51,7 @@ def test_live_inputs_equal_the_cache_and_the_map_answers_like_brute_force(world,
     assert ot_map.manifest["model"]["name"] == "ot" and len(ot_map) == 120 and ot_map.dim == 64
 
 
-@pytest.mark.parametrize("kind", ["hnsw", "ivfpq", "qdrant"])
+@pytest.mark.parametrize("kind", ["hnsw", pytest.param("ivfpq", marks=pytest.mark.slow), "qdrant"])
 def test_other_indexes_agree_with_exact_search(world, ot, ot_map, tmp_path, kind):
     root, split, _ = world
     tokens = [t.decode() for t in ot_map.tokens]

@@ -18,15 +18,23 @@ def register(sub) -> None:
     p.add_argument("--epoch", type=int, default=None, help="checkpoint epoch (default: the latest)")
     p.add_argument("--out", default=None, help="output folder (default RUN/eval-<set>; give one per epoch to "
                    "keep the scores of several)")
+    p.add_argument("--degrade", default="", metavar="ITEM,...",
+                   help="degrade the queries' sensors (the database stays clean): no-lidar, no-cameras, "
+                        "no-camera:CAM_FRONT (any camera), dark:F (images x F), noise:S (Gaussian, std S of 0..1); "
+                        "written to RUN/eval-<set>-<degrade> by default")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..benchmark.evaluate import markdown_table
+    from ..evaluate.degrade import parse_degradations
     from ..evaluate.run import default_eval_dir, evaluate_run
 
-    out = args.out or default_eval_dir(args.run, args.query_set)
-    result = evaluate_run(args.run, args.split, args.dataroot, args.version, args.query_set, args.epoch, out=out)
+    parse_degradations(args.degrade)  # a bad item is refused before any work
+    tag = "-" + args.degrade.replace(",", "+").replace(":", "") if args.degrade else ""
+    out = args.out or f"{default_eval_dir(args.run, args.query_set)}{tag}"
+    result = evaluate_run(args.run, args.split, args.dataroot, args.version, args.query_set, args.epoch, out=out,
+                          degrade=args.degrade)
     print(markdown_table(result))
     print(f"\nwritten {out}/")
     return 0

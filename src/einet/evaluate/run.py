@@ -10,6 +10,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from ..benchmark.evaluate import evaluate_split, markdown_table
 from ..benchmark.files import load_manifest, load_set
@@ -23,18 +24,31 @@ from ..nuscenes import NuScenesReader, read_image
 from ..train.checkpoint import latest_epoch, load_checkpoint
 from ..train.descriptors import describe
 from ..train.loop import run_info
+from .degrade import degrade as deg
+from .degrade import parse_degradations
 
 
 def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out: str | Path,
                    query_set: str = "test", ns=DEFAULT_NS, figure: bool = True, info: dict | None = None,
-                   locations=None) -> dict:
+                   locations=None, degrade: str = "") -> dict:
     """Descriptors of the database and queries of `locations` (default: all of the split's) ->
-    OUT/results.json (with `info`), results.md, descriptors.npz and (figure=True) retrievals.png."""
+    OUT/results.json (with `info`), results.md, descriptors.npz and (figure=True) retrievals.png.
+    `degrade` (degrade.py) changes the queries' sensors; the database stays clean."""
     split, out = Path(split), Path(out)
     locations = list(locations or load_manifest(split)["config"]["locations"])
     tokens = sorted({t for loc in locations for set_name in ("database", query_set)
                      for t in load_set(split, loc, set_name).tokens})
-    vectors = describe(model, loader, tokens)
+    if degrade:
+        items = parse_degradations(degrade)
+        generator = torch.Generator().manual_seed(0)
+        queries = sorted({t for loc in locations for t in load_set(split, loc, query_set).tokens})
+        database = [t for t in tokens if t not in set(queries)]
+        vectors = np.concatenate([describe(model, loader, database),
+                                  describe(model, loader, queries, transform=lambda b: deg(b, items, generator))])
+        tokens = database + queries
+        info = {**(info or {}), "degrade": degrade}
+    else:
+        vectors = describe(model, loader, tokens)
     table = dict(zip(tokens, vectors))
     result = evaluate_split(split, table, query_set, ns, locations=locations)
     result.update(model=name, **(info or {}))
@@ -55,7 +69,7 @@ def default_eval_dir(run: str | Path, query_set: str) -> Path:
 
 def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, version: str, query_set: str = "test",
                  epoch: int | None = None, out: str | Path | None = None, ns=DEFAULT_NS,
-                 figure: bool = True, locations=None) -> dict:
+                 figure: bool = True, locations=None, degrade: str = "") -> dict:
     """A run's checkpoint (the latest by default) on a split; writes to OUT (default RUN/eval-<set>)."""
     run, split = Path(run), Path(split)
     if not (run / "run.json").is_file():
@@ -72,7 +86,8 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
     check_same_data(reader, split, meta["cache"])
     return evaluate_model(model, meta["model"], FrameLoader(reader, meta["cache"]), split,
                           out or default_eval_dir(run, query_set), query_set, ns, figure,
-                          info={"run": str(run), "epoch": epoch, "preset": meta["preset"]}, locations=locations)
+                          info={"run": str(run), "epoch": epoch, "preset": meta["preset"]}, locations=locations,
+                          degrade=degrade)
 
 
 def retrieval_figure(reader: NuScenesReader, split: Path, location: str, query_set: str, table: dict, out: Path,

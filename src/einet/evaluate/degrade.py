@@ -1,0 +1,79 @@
+"""Degraded sensors at query time: what a fusion model's descriptor does when a sensor fails.
+
+`--degrade` takes comma-separated items, applied to the query frames only (the map was built from clean
+drives):
+- `no-lidar`: the scan is gone: the range image is empty (-1 everywhere), `points` hold no point, the
+  CVTNet views and the voxel grid are empty;
+- `no-camera:NAME` (e.g. no-camera:CAM_FRONT) or `no-cameras`: those images are black. The LiDAR
+  rendering keeps the colours it was given (it comes from the cache); a live frame whose camera file is
+  missing is refused with the file's name instead, never guessed;
+- `dark:F`: images scaled by F in [0, 1] (night, underexposure);
+- `noise:S`: Gaussian noise of standard deviation S (in units of the 0..1 intensity), clipped.
+Each model then describes what it sees; no frame is dropped and nothing raises for a degraded input.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ..data.images import IMAGENET_MEAN, IMAGENET_STD
+from ..errors import EINetError
+from ..nuscenes.schema import CAMERAS
+
+
+def parse_degradations(text: str) -> list[tuple[str, object]]:
+    items = []
+    for item in (x.strip() for x in text.split(",") if x.strip()):
+        name, _, value = item.partition(":")
+        if name in ("no-lidar", "no-cameras") and not value:
+            items.append((name, None))
+        elif name == "no-camera" and value in CAMERAS:
+            items.append((name, CAMERAS.index(value)))
+        elif name in ("dark", "noise"):
+            try:
+                number = float(value)
+            except ValueError:
+                number = -1.0
+            if not (0 <= number <= 1 if name == "dark" else number >= 0):
+                raise EINetError(f"--degrade {item!r}: {name} takes a number ({'0..1' if name == 'dark' else '>= 0'})")
+            items.append((name, number))
+        else:
+            raise EINetError(f"--degrade {item!r}: expected no-lidar, no-cameras, no-camera:NAME (one of "
+                             f"{', '.join(CAMERAS)}), dark:F or noise:S")
+    return items
+
+
+def _rgb(images: torch.Tensor):
+    mean = torch.tensor(IMAGENET_MEAN).view(3, 1, 1)
+    std = torch.tensor(IMAGENET_STD).view(3, 1, 1)
+    return images * std + mean, lambda rgb: (rgb - mean) / std
+
+
+def degrade(batch: dict, items: list[tuple[str, object]], generator: torch.Generator | None = None) -> dict:
+    """A copy of `batch` with the degradations applied (keys the batch lacks are left alone)."""
+    out = dict(batch)
+    for name, value in items:
+        if name == "no-lidar":
+            if "lidar_range" in out:
+                out["lidar_range"] = torch.full_like(out["lidar_range"], -1.0)
+            if "points" in out:
+                out["points"] = [p[:0] for p in out["points"]]
+            if "range_bev" in out:  # 5 range layers (-1 empty), 5 BEV height layers (0 empty)
+                out["range_bev"] = torch.cat([torch.full_like(out["range_bev"][:, :5], -1.0),
+                                              torch.zeros_like(out["range_bev"][:, 5:])], 1)
+            if "occupancy" in out:
+                out["occupancy"] = torch.zeros_like(out["occupancy"])
+        elif "images" in out:
+            rgb, back = _rgb(out["images"])
+            if name == "no-cameras":
+                rgb = torch.zeros_like(rgb)
+            elif name == "no-camera":
+                rgb = rgb.clone()
+                rgb[:, value] = 0.0
+            elif name == "dark":
+                rgb = rgb * value
+            else:
+                noise = torch.randn(rgb.shape, generator=generator) * value
+                rgb = (rgb + noise).clamp(0.0, 1.0)
+            out["images"] = back(rgb)
+    return out
