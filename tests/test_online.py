@@ -167,3 +167,25 @@ def test_cli_map_build_localize_single_and_sequence(world, tmp_path, capsys):
     assert (tmp_path / "loc" / "trajectory.png").stat().st_size > 10_000
     code = main(["localize", "--map", str(out), "--dataroot", str(root), "--scene", "scene-9999", "--quiet"])
     assert code == 2 and "no scene 'scene-9999'" in capsys.readouterr().err
+
+
+def test_sequence_matching_resolves_an_aliased_place():
+    from einet.online.sequence import SequenceMatcher
+
+    rng = np.random.default_rng(0)
+    # A straight road, an entry every 2 m heading +x; place 40 looks exactly like place 10 (aliasing).
+    poses = np.array([[2.0 * i, 0.0, 0.0, 0.0] for i in range(60)])
+    descriptors = rng.standard_normal((60, 16)).astype(np.float32)
+    descriptors[40] = descriptors[10]
+    matcher = SequenceMatcher(poses, descriptors, length=4, radius=1.5)
+    # The drive passes places 37..40 again (its own odometry frame is shifted and rotated: only motion counts).
+    yaw0 = 0.7
+    for step, place in enumerate(range(37, 41)):
+        x, y = 5 + 2.0 * step * np.cos(yaw0), -3 + 2.0 * step * np.sin(yaw0)
+        matcher.push(descriptors[place] + 0.01 * rng.standard_normal(16).astype(np.float32), (x, y, yaw0))
+    query = descriptors[40]
+    d = np.sqrt(((descriptors - query) ** 2).sum(1))
+    order = np.argsort(d, kind="stable")
+    assert set(order[:2]) == {10, 40} and order[0] == 10  # a single frame picks the alias first
+    row, _ = matcher.best(order, d[order])
+    assert row == 40  # the window of the last 4 frames picks the right one

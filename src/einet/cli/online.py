@@ -20,6 +20,8 @@ def _model_args(p) -> None:
 def _frames_args(p) -> None:
     p.add_argument("--scenes", type=comma_list(), default=(), metavar="A,B,...", help="scene names to map")
     p.add_argument("--tokens", type=comma_list(), default=(), metavar="A,B,...", help="or sample tokens")
+    p.add_argument("--location", default=None, help="or every drive of a location (with --before: the earlier ones)")
+    p.add_argument("--before", default=None, metavar="YYYY-MM-DD", help="only drives captured before this date")
 
 
 def register(sub) -> None:
@@ -85,7 +87,7 @@ def run_build(args) -> int:
     place_map = recognizer.build_map(args.dataroot, args.version, args.out, list(args.scenes) or None,
                                      list(args.tokens) or None, args.index, parse_overrides(args.index_options,
                                                                                             "--index-option"),
-                                     progress=not args.quiet)
+                                     progress=not args.quiet, location=args.location, before=args.before)
     print(f"written {place_map.path}: {len(place_map)} entries of {place_map.dim}-d ({recognizer.name}), "
           f"index {place_map.manifest['index']['kind']}")
     return 0
@@ -97,7 +99,8 @@ def run_extend(args) -> int:
     recognizer = PlaceRecognizer.for_map(PlaceMap.open(args.map))
     before = len(recognizer.open_map(args.map))
     place_map = recognizer.extend(args.map, args.dataroot, args.version, list(args.scenes) or None,
-                                  list(args.tokens) or None, progress=not args.quiet)
+                                  list(args.tokens) or None, progress=not args.quiet, location=args.location,
+                                  before=args.before)
     print(f"{place_map.path}: {before} -> {len(place_map)} entries")
     return 0
 

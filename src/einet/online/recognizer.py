@@ -120,10 +120,11 @@ class PlaceRecognizer:
 
     def build_map(self, dataroot: str | Path, version: str, out: str | Path, scenes: list[str] | None = None,
                   tokens: list[str] | None = None, index: str = "exact", index_options: dict | None = None,
-                  progress: bool = True) -> PlaceMap:
-        """Describe the frames of `scenes` (names) or `tokens` and write the map database OUT."""
+                  progress: bool = True, location: str | None = None, before: str | None = None) -> PlaceMap:
+        """Describe the frames of `scenes` (names), `tokens`, or `location` (captured `before` a date) and
+        write the map database OUT."""
         reader = NuScenesReader(dataroot, version)
-        frames = select_frames(reader, scenes, tokens)
+        frames = select_frames(reader, scenes, tokens, location, before)
         vectors = self.describe_frames(reader, frames, progress=progress)
         columns, scene_names, locations = _columns(frames, vectors)
         params = index_params(index, index_options, len(frames), vectors.shape[1])
@@ -147,12 +148,13 @@ class PlaceRecognizer:
                              "model or query it with the model that built it")
 
     def extend(self, path: str | Path, dataroot: str | Path, version: str, scenes: list[str] | None = None,
-               tokens: list[str] | None = None, progress: bool = True) -> PlaceMap:
+               tokens: list[str] | None = None, progress: bool = True, location: str | None = None,
+               before: str | None = None) -> PlaceMap:
         """Add frames to a map (atomically: a new generation; the old one stays until the switch)."""
         old = self.open_map(path)
         reader = NuScenesReader(dataroot, version)
         have = {t.decode() for t in old.tokens}
-        frames = [f for f in select_frames(reader, scenes, tokens) if f.sample_token not in have]
+        frames = [f for f in select_frames(reader, scenes, tokens, location, before) if f.sample_token not in have]
         if not frames:
             return old
         vectors = self.describe_frames(reader, frames, progress=progress)
@@ -191,12 +193,15 @@ class PlaceRecognizer:
         return {**self.identity, "descriptor_dim": int(dim)}
 
 
-def select_frames(reader: NuScenesReader, scenes: list[str] | None, tokens: list[str] | None) -> list[Frame]:
-    """The frames of the named scenes or with the given tokens, in the reader's order; EINetError naming
-    an unknown scene or token."""
-    if scenes is None and tokens is None:
-        raise EINetError("no frames selected for the map (give scenes or tokens)")
-    frames = reader.frames()
+def select_frames(reader: NuScenesReader, scenes: list[str] | None, tokens: list[str] | None,
+                  location: str | None = None, before: str | None = None) -> list[Frame]:
+    """The frames of the named scenes or with the given tokens, or of a location's drives captured before a
+    date (YYYY-MM-DD), in the reader's order; EINetError naming an unknown scene or token."""
+    if scenes is None and tokens is None and location is None:
+        raise EINetError("no frames selected for the map (give scenes, tokens or a location)")
+    frames = reader.frames([location] if location else None)
+    if before is not None:
+        frames = [f for f in frames if f.date < before]
     if scenes is not None:
         known = {f.scene_name for f in frames}
         unknown = sorted(set(scenes) - known)
