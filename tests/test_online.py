@@ -137,8 +137,8 @@ def test_a_query_frame_without_its_sensor_file_names_the_file(world, ot, ot_map,
     fusion = PlaceRecognizer.from_model("handcrafted_fusion")
     with pytest.raises(EINetError, match="CAM_FRONT.*camera image not found"):
         fusion.describe_frames(reader, [frame])
-    with pytest.raises(EINetError, match="camera image not found"):  # OT reads the rendered (coloured) scan
-        ot.query(ot_map, frame, k=1, reader=reader)
+    # OT reads the range channel alone: no camera file is opened for it.
+    assert ot.query(ot_map, frame, k=1, reader=reader)[0].location == LOCATION
     lidar_only = PlaceRecognizer.from_model("scan_context_lidar")
     vector = lidar_only.describe_frames(reader, [frame])  # a LiDAR-only model needs no camera file
     assert vector.shape[0] == 1 and vector.shape[1] > 0 and np.isfinite(vector).all()

@@ -13,6 +13,8 @@
 - `modality`: the sensors the descriptor uses, "L", "C" or "L+C" (the tables' Modality column);
 - `presets`: the size presets its factory takes (`paper`, `tiny`; none for training-free descriptors);
 - `training_free()`: True for descriptors without a training loss;
+- `lidar_channels`: how many channels of `lidar_range` it reads (1: the range alone, so live inputs need
+  neither the JPEGs nor the rendering for it);
 - `pretrainable`: its config's `pretrained` picks the image encoder's initialisation (ImageNet, a file, none);
 - `recipe`: how its authors trained it (recipe.py), the default of `einet train`.
 """
@@ -38,6 +40,7 @@ class PlaceModel(nn.Module):
     presets: tuple[str, ...] = ("paper", "tiny")
     recipe: Recipe = PAPER_COMMON
     pretrainable: bool = False  # its config has `pretrained` (an ImageNet-initialisable image encoder)
+    lidar_channels: int = 5  # channels of `lidar_range` forward reads: 5 (range, R, G, B, visible) or 1 (range)
 
     def __init__(self):
         super().__init__()

@@ -116,6 +116,7 @@ class LCPR(PlaceModel):
                            "feature space (the closest far frames)")
     presets = tuple(PRESETS)
     required_inputs = ("images", "lidar_range")
+    lidar_channels = 1  # the range only
     original = {"descriptor_dim": 256}
 
     def __init__(self, cfg: LCPRConfig, views: int = 6):

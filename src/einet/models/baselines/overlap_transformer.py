@@ -49,6 +49,7 @@ class OverlapTransformer(PlaceModel):
                            "StepLR(5, 0.9), epochs 1-99; overlap positives, no mining")
     presets = tuple(PRESETS)
     required_inputs = ("lidar_range",)
+    lidar_channels = 1  # the range only
     original = {"descriptor_dim": 256, "note": "released code also holds ~29.5 M unused Linear parameters"}
 
     def __init__(self, cfg: OTConfig):

@@ -46,6 +46,10 @@ class EINet(PlaceModel):
                                             cfg.descriptor_dim)
         self.posenet = PoseNet(self.camera.channels[-1])
 
+    @property
+    def lidar_channels(self) -> int:
+        return 5 if self.cfg.appearance else 1  # EINet-rC reads the range alone
+
     def forward(self, batch: dict) -> dict:
         camera = self.camera(batch["images"])
         calib = batch["calib"]
