@@ -156,6 +156,8 @@ def main(argv=None) -> dict:
     parser.add_argument("--models", default=",".join(SCHEDULES),
                         help=f"comma-separated models or variants ({', '.join(VARIANTS)})")
     parser.add_argument("--workers", type=int, default=2, help="processes for the world and the cache")
+    parser.add_argument("--tag", default="", help="write learning-TAG.{json,md,png} (a comparison of variants) "
+                                                  "instead of the main results and docs/learning.png")
     args = parser.parse_args(argv)
     started = time.perf_counter()
     world, split, cache = prepare(args.work, args.workers)
@@ -210,18 +212,19 @@ def main(argv=None) -> dict:
         print(f"- {name}: {value}")
     floor_val = {name: recall(floor[name, "val"], 1) for name in FLOOR}
     RESULTS.mkdir(exist_ok=True)
-    curve_figure(curves, floor_val, RESULTS / "learning.png")
-    docs = Path(__file__).resolve().parents[1] / "docs" / "learning.png"
-    shutil.copyfile(RESULTS / "learning.png", docs)
+    name = f"learning-{args.tag}" if args.tag else "learning"
+    curve_figure(curves, floor_val, RESULTS / f"{name}.png")
+    docs = Path(__file__).resolve().parents[1] / "docs" / f"{name}.png"
+    shutil.copyfile(RESULTS / f"{name}.png", docs)
     markdown = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
     markdown += "".join("| " + " | ".join(map(str, r)) + " |\n" for r in rows)
-    (RESULTS / "learning.md").write_text(f"{title}\n\n{markdown}")
+    (RESULTS / f"{name}.md").write_text(f"{title}\n\n{markdown}")
     payload = {"seeds": seeds, "schedules": {m: SCHEDULES[model_of(m)[0]] for m in models}, "table": table,
                "curves": curves,
                "floor": {f"{n}/{q}": {str(k): recall(r, k) for k in NS} for (n, q), r in floor.items()},
                "spread_ar1": spread, "targets": {k: v for k, v in targets.items()},
                "minutes_total": (time.perf_counter() - started) / 60, "minutes_preparing": prepared / 60}
-    print(f"\nwritten {save('learning', payload)}, {RESULTS / 'learning.png'}, {docs}")
+    print(f"\nwritten {save(name, payload)}, {RESULTS / f'{name}.png'}, {docs}")
     return payload
 
 

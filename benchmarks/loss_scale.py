@@ -33,6 +33,9 @@ def encoder_grad_norms(model, batch: dict, positives: int, negatives: int, seed:
     for term in TERMS:
         grads = torch.autograd.grad(weights[term] * losses[term], params, retain_graph=True, allow_unused=True)
         norms[term] = float(torch.sqrt(sum((g ** 2).sum() for g in grads if g is not None)))
+    lidar = [p for p in model.ot_lidar.parameters() if p.requires_grad]  # for scale: the LiDAR branch's share
+    grads = torch.autograd.grad(losses["triplet"], lidar, retain_graph=True, allow_unused=True)
+    norms["triplet_lidar_branch"] = float(torch.sqrt(sum((g ** 2).sum() for g in grads if g is not None)))
     norms.update({f"{term}_value": losses[term].item() for term in TERMS})
     return norms
 
@@ -61,10 +64,12 @@ def main(argv=None) -> dict:
                for k, i in enumerate(picks)]
         mean = {k: float(np.mean([p[k] for p in per])) for k in per[0]}
         results[reduction] = mean
-        rows.append([reduction, *[f"{mean[t]:.3g}" for t in TERMS], *[f"{mean[t + '_value']:.3g}" for t in TERMS]])
+        rows.append([reduction, *[f"{mean[t]:.3g}" for t in TERMS], f"{mean['triplet_lidar_branch']:.3g}",
+                     *[f"{mean[t + '_value']:.3g}" for t in TERMS]])
     print_table(f"EINet (cpu preset, initialisation) on {args.tuples} training tuples: |grad| into the camera "
                 "encoder of each weighted term, and the terms' values",
-                ["reduction", *[f"|grad| {t}" for t in TERMS], *[f"{t} value" for t in TERMS]], rows)
+                ["reduction", *[f"|grad| {t}" for t in TERMS], "|grad| triplet -> OT-L",
+                 *[f"{t} value" for t in TERMS]], rows)
     print(f"written {save('loss_scale', {'tuples': args.tuples, 'results': results})}")
     return results
 
