@@ -10,6 +10,20 @@ from einet.synth import generate
 MICRO = dict(logs_per_location=(3,), scenes_per_location=(3,), image_width=64, image_height=36)
 
 
+def import_benchmark(name: str):
+    """A script of benchmarks/ as a module (they are not a package)."""
+    import importlib
+    import sys
+    from pathlib import Path
+
+    folder = str(Path(__file__).resolve().parents[1] / "benchmarks")
+    sys.path.insert(0, folder)
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(folder)
+
+
 @pytest.fixture(scope="session")
 def tiny_world(tmp_path_factory):
     """The `tiny` preset (one location, 12 scenes, 480 keyframes), rendered once per session."""

@@ -249,7 +249,7 @@ def test_resume_keeps_one_row_per_epoch_and_refuses_changed_settings(micro_world
     capsys.readouterr()
     assert [line.split(",")[0] for line in (run / "log.csv").read_text().splitlines()] == ["epoch", "1", "2"]
     before = (run / "run.json").read_bytes()
-    for extra, setting in ((["--seed", "3"], "seed: 0 -> 3"), (["--lr", "0.5"], "lr: 1e-05 -> 0.5"),
+    for extra, setting in ((["--seed", "3"], "seed: 0 -> 3"), (["--lr", "0.5"], "lr: 5e-06 -> 0.5"),
                            (["--steps-per-epoch", "4"], "steps_per_epoch: 1 -> 4")):
         argv = train_argv(micro_world, split, cache, run, "--epochs", "3", "--resume", *extra)  # the last value wins
         assert setting in error_of(argv, capsys)

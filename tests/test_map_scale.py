@@ -1,18 +1,12 @@
 """The map-scale benchmark at its smallest size: every index answers, the approximate ones agree with exact."""
 
 import json
-import sys
-from pathlib import Path
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+from .conftest import import_benchmark
 
 
 def test_map_scale_at_ten_thousand_entries(tmp_path):
-    sys.path.insert(0, str(BENCHMARKS))
-    try:
-        import map_scale
-    finally:
-        sys.path.remove(str(BENCHMARKS))
+    map_scale = import_benchmark("map_scale")
     out = tmp_path / "scale.json"
     map_scale.main(["--sizes", "1e4", "--queries", "30", "--work", str(tmp_path / "w"), "--out", str(out)])
     result = json.loads(out.read_text())

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .online import model_args, recognizer_of
+
 
 def register(sub) -> None:
     p = sub.add_parser("export", help="export a model's inference graph (one frame -> descriptor) to ONNX",
@@ -9,11 +11,7 @@ def register(sub) -> None:
                                    "after the batch keys, and checks onnxruntime's descriptor against PyTorch's "
                                    "(cosine) on an example frame. Models that read raw point lists (scan context, "
                                    "the handcrafted fusion) cannot be exported.")
-    which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--run", help="a training run folder (its latest checkpoint, or --epoch)")
-    which.add_argument("--model", help="a registered model as built (its initialisation)")
-    p.add_argument("--epoch", type=int, default=None, help="with --run: the checkpoint's epoch")
-    p.add_argument("--preset", default=None, help="with --model: its preset (default: paper)")
+    model_args(p)
     p.add_argument("--format", default="onnx", choices=("onnx",), help="export format (default: onnx)")
     p.add_argument("--out", required=True, help="file to write (.onnx)")
     p.set_defaults(func=run)
@@ -23,11 +21,9 @@ def run(args) -> int:
     import numpy as np
 
     from ..models.summary import example_batch
-    from ..online import PlaceRecognizer
     from ..online.export import export_onnx, input_names, onnx_descriptor
 
-    recognizer = (PlaceRecognizer.from_run(args.run, args.epoch) if args.run else
-                  PlaceRecognizer.from_model(args.model, args.preset))
+    recognizer = recognizer_of(args)
     model = recognizer.model
     batch = example_batch(model)
     path = export_onnx(model, batch, args.out, recognizer.name)

@@ -8,7 +8,7 @@ from .common import add_dataroot_args
 from .options import comma_list, parse_overrides
 
 
-def _model_args(p) -> None:
+def model_args(p) -> None:
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--run", help="a training run folder (its latest checkpoint, or --epoch)")
     which.add_argument("--model", help="a registered model instead (training-free descriptors, or a learned "
@@ -33,7 +33,7 @@ def register(sub) -> None:
     msub = m.add_subparsers(dest="map_command", metavar="ACTION", required=True)
     b = msub.add_parser("build", help="describe the frames of some scenes into a new map",
                         description="Describe frames from their sensor files (as a vehicle would) and write MAP.")
-    _model_args(b)
+    model_args(b)
     add_dataroot_args(b)
     _frames_args(b)
     b.add_argument("--out", required=True, help="map folder")
@@ -74,7 +74,7 @@ def register(sub) -> None:
     loc.set_defaults(func=run_localize)
 
 
-def _recognizer(args):
+def recognizer_of(args):
     from ..online import PlaceRecognizer
 
     if args.run:
@@ -83,7 +83,7 @@ def _recognizer(args):
 
 
 def run_build(args) -> int:
-    recognizer = _recognizer(args)
+    recognizer = recognizer_of(args)
     place_map = recognizer.build_map(args.dataroot, args.version, args.out, list(args.scenes) or None,
                                      list(args.tokens) or None, args.index, parse_overrides(args.index_options,
                                                                                             "--index-option"),
