@@ -96,8 +96,8 @@ def run_build(args) -> int:
 def run_extend(args) -> int:
     from ..online import PlaceMap, PlaceRecognizer
 
-    recognizer = PlaceRecognizer.for_map(PlaceMap.open(args.map))
-    before = len(recognizer.open_map(args.map))
+    place_map = PlaceMap.open(args.map)
+    recognizer, before = PlaceRecognizer.for_map(place_map), len(place_map)
     place_map = recognizer.extend(args.map, args.dataroot, args.version, list(args.scenes) or None,
                                   list(args.tokens) or None, progress=not args.quiet, location=args.location,
                                   before=args.before)
