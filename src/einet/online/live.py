@@ -35,8 +35,9 @@ class LiveInputs:
         self.cache_cfg = CacheConfig(image_height=self.size[1], image_width=self.size[0])
 
     def decode(self, frame: Frame) -> tuple[np.ndarray, np.ndarray | None]:
-        """The scan (N, 5) and, where the model reads images or rendered colours, the six views."""
-        points = read_lidar(self.reader.path(frame.lidar))
+        """The scan (N, 5) where the model reads LiDAR input and, where it reads images or rendered colours, the
+        six views."""
+        points = read_lidar(self.reader.path(frame.lidar)) if set(self.keys) & (NEEDS_RECORD | NEEDS_POINTS) else None
         wants_images = "images" in self.keys or ("lidar_range" in self.keys and not self.range_only)
         images = np.stack([read_image(self.reader.path(c)) for c in frame.cameras]) if wants_images else None
         return points, images
