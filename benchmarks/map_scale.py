@@ -152,6 +152,7 @@ def main(argv=None) -> dict:
             rows.append([f"{size:,}", kind, f"{build:.1f}", f"{per_entry:.0f}", f"{entry['p50_ms']:.2f}",
                          f"{entry['p99_ms']:.2f}", f"{recall:.3f}"])
             print(rows[-1], flush=True)
+            search = backend = None  # an exact 1e7 index holds 10 GB: free it before the next is built
         del vectors
         path.unlink(missing_ok=True)
     print_table(f"Map scale: {DIM}-d descriptors, {args.queries} single queries per index, faiss "

@@ -15,6 +15,9 @@ def model_args(p) -> None:
                                        "model at its initialisation)")
     p.add_argument("--epoch", type=int, default=None, help="with --run: the checkpoint's epoch")
     p.add_argument("--preset", default=None, help="with --model: its preset (default: paper)")
+    p.add_argument("--pretrained", default=None, metavar="imagenet|none|PATH",
+                   help="with --model: the image encoder's initialisation (default: the preset's; the paper "
+                        "preset's ImageNet weights come from torch's cache, never downloaded)")
 
 
 def _frames_args(p) -> None:
@@ -43,7 +46,7 @@ def register(sub) -> None:
                         "url=http://host:6333)")
     b.add_argument("--index-option", action="append", default=[], metavar="KEY=VALUE", dest="index_options",
                    help="index parameter (repeatable): hnsw M, ef_construction, ef_search; ivfpq nlist, m, nbits, "
-                        "nprobe, rerank; qdrant collection, url")
+                        "nprobe, rerank, train_per_list; qdrant collection, url")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=run_build)
     e = msub.add_parser("extend", help="add the frames of more scenes to a map (its own model)")
@@ -75,11 +78,15 @@ def register(sub) -> None:
 
 
 def recognizer_of(args):
+    from ..errors import EINetError
+    from ..models import pretrained_override
     from ..online import PlaceRecognizer
 
     if args.run:
+        if args.pretrained is not None:
+            raise EINetError("--pretrained goes with --model; a run's map uses the run's trained weights")
         return PlaceRecognizer.from_run(args.run, args.epoch)
-    return PlaceRecognizer.from_model(args.model, args.preset)
+    return PlaceRecognizer.from_model(args.model, args.preset, **pretrained_override(args.model, args.pretrained))
 
 
 def run_build(args) -> int:

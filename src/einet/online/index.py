@@ -4,8 +4,9 @@ database that scales past one machine.
 Every backend answers `search(queries, k) -> (squared L2 distances, row ids)` over the map's descriptors:
 - `exact` (default): faiss IndexFlatL2, brute force, exact;
 - `hnsw`: faiss IndexHNSWFlat (graph search; M, ef_construction, ef_search);
-- `ivfpq`: faiss IndexIVFPQ (nlist inverted lists, m sub-quantisers of nbits; nprobe lists searched), its
-  `rerank` best candidates re-ranked with exact distances from the map's float32 descriptors;
+- `ivfpq`: faiss IndexIVFPQ (nlist inverted lists, k-means trained on train_per_list points each; m
+  sub-quantisers of nbits; nprobe lists searched), its `rerank` best candidates re-ranked with exact
+  distances from the map's float32 descriptors;
 - `qdrant`: a Qdrant collection (Euclidean), embedded in the map folder (qdrant-client's local mode) or on a
   server (`url`), for maps that outgrow one machine.
 Backends write their files into a folder with faiss' or Qdrant's own formats (no pickle).
@@ -23,7 +24,9 @@ from ..errors import EINetError
 
 KINDS = ("exact", "hnsw", "ivfpq", "qdrant")
 DEFAULTS = {"exact": {}, "hnsw": {"M": 32, "ef_construction": 80, "ef_search": 96},
-            "ivfpq": {"nlist": 0, "m": 32, "nbits": 8, "nprobe": 32, "rerank": 100},  # nlist 0: 4 sqrt(N)
+            # nlist 0: 4 sqrt(N). k-means trains on train_per_list points per list: faiss' cap is 256, but 64
+            # (above its minimum of 39) makes a 1e7-entry build about 3x faster at the same recall after re-ranking.
+            "ivfpq": {"nlist": 0, "m": 32, "nbits": 8, "nprobe": 32, "rerank": 100, "train_per_list": 64},
             "qdrant": {"collection": "einet", "url": None}}
 INDEX_FILE = "index.faiss"
 
@@ -74,7 +77,9 @@ class FaissBackend:
     def add(self, vectors: np.ndarray, all_vectors: np.ndarray) -> None:
         """Index `vectors` (the new rows); `all_vectors`: every row of the map after the addition."""
         if not self.index.is_trained:
-            sample = vectors[np.random.default_rng(0).permutation(len(vectors))[:256 * self.params["nlist"]]]
+            size = self.params["train_per_list"] * self.params["nlist"]
+            picks = np.sort(np.random.default_rng(0).permutation(len(vectors))[:size])  # sorted: memory-mapped reads
+            sample = vectors[picks]
             self.index.train(np.ascontiguousarray(sample, np.float32))
         for start in range(0, len(vectors), 100_000):  # bounded memory for maps bigger than RAM
             self.index.add(np.ascontiguousarray(vectors[start:start + 100_000], np.float32))
