@@ -223,7 +223,10 @@ def main(argv=None) -> dict:
                "curves": curves,
                "floor": {f"{n}/{q}": {str(k): recall(r, k) for k in NS} for (n, q), r in floor.items()},
                "spread_ar1": spread, "targets": {k: v for k, v in targets.items()},
-               "minutes_total": (time.perf_counter() - started) / 60, "minutes_preparing": prepared / 60}
+               # Runs and scores found in --work are reused: this invocation's minutes cover only what it did;
+               # the training minutes (validation included) are summed from every run's log.
+               "minutes_this_invocation": (time.perf_counter() - started) / 60, "minutes_preparing": prepared / 60,
+               "train_minutes_sum": float(sum(minutes.values()))}
     print(f"\nwritten {save(name, payload)}, {RESULTS / f'{name}.png'}, {docs}")
     return payload
 
