@@ -149,6 +149,22 @@ def curve_figure(curves: dict, floor_val: dict, out: Path) -> None:
     save_figure(fig, out, dpi=100)
 
 
+def check_targets(table: list[dict], fusion: float) -> tuple[dict, dict]:
+    """The issue's targets on the table's test AR@1 (seed spread = max - min); "not measured" where a model
+    they compare is not in the table."""
+    mean1 = {e["model"]: float(np.mean(e["ar@1"])) for e in table}
+    spread = {e["model"]: float(np.max(e["ar@1"]) - np.min(e["ar@1"])) for e in table}
+    targets = {
+        "seed spread of AR@1 <= 3 points": {m: s <= 3 for m, s in spread.items()},
+        "EINet above LCPR and OT": (mean1["einet"] > max(mean1["lcpr"], mean1["ot"])
+                                    if {"einet", "lcpr", "ot"} <= set(mean1) else "not measured"),
+        "ablation order (EINet > EINet-rC > EINet-rL)": " > ".join(sorted(
+            (m for m in ("einet", "einet_rc", "einet_rl") if m in mean1), key=lambda m: -mean1[m])),
+        "EINet at or above the training-free fusion": mean1["einet"] >= fusion if "einet" in mean1 else "not measured",
+    }
+    return spread, targets
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--work", type=Path, default=Path("data/learning"), help="world, split, cache and runs")
@@ -198,16 +214,7 @@ def main(argv=None) -> dict:
              f"of {LOCATION} ({queries['queries_without_ground_truth']} without a database frame within 9 m)")
     print_table(title, header, rows)
 
-    mean1 = {e["model"]: float(np.mean(e["ar@1"])) for e in table}
-    spread = {e["model"]: float(np.max(e["ar@1"]) - np.min(e["ar@1"])) for e in table}
-    fusion = recall(floor["handcrafted_fusion", "test"], 1)
-    targets = {
-        "seed spread of AR@1 <= 3 points": {m: s <= 3 for m, s in spread.items()},
-        "EINet above LCPR and OT": mean1.get("einet", 0) > max(mean1.get("lcpr", 0), mean1.get("ot", 0)),
-        "ablation order (EINet > EINet-rC > EINet-rL)": " > ".join(sorted(
-            (m for m in ("einet", "einet_rc", "einet_rl") if m in mean1), key=lambda m: -mean1[m])),
-        "EINet at or above the training-free fusion": mean1.get("einet", 0) >= fusion,
-    }
+    spread, targets = check_targets(table, recall(floor["handcrafted_fusion", "test"], 1))
     for name, value in targets.items():
         print(f"- {name}: {value}")
     floor_val = {name: recall(floor[name, "val"], 1) for name in FLOOR}

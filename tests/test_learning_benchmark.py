@@ -1,0 +1,22 @@
+"""The learning benchmark's verdicts on its targets (the training itself is too long for the suite)."""
+
+from .conftest import import_benchmark
+
+
+def row(model, ar1):
+    return {"model": model, "ar@1": ar1}
+
+
+def test_targets_compare_only_models_that_were_trained():
+    learning = import_benchmark("learning")
+    spread, targets = learning.check_targets([row("einet", [30, 31, 33]), row("einet_sum", [20, 28, 21])], 80.0)
+    assert spread == {"einet": 3.0, "einet_sum": 8.0}
+    assert targets["seed spread of AR@1 <= 3 points"] == {"einet": True, "einet_sum": False}
+    assert targets["EINet above LCPR and OT"] == "not measured"  # a variant comparison: no LCPR, no OT
+    assert targets["EINet at or above the training-free fusion"] is False
+    table = [row("ot", [40, 41, 42]), row("lcpr", [20, 21, 22]), row("einet", [45, 44, 46]),
+             row("einet_rl", [30, 30, 30]), row("einet_rc", [35, 35, 35])]
+    _, targets = learning.check_targets(table, 44.0)
+    assert targets["EINet above LCPR and OT"] is True
+    assert targets["ablation order (EINet > EINet-rC > EINet-rL)"] == "einet > einet_rc > einet_rl"
+    assert targets["EINet at or above the training-free fusion"] is True
