@@ -24,8 +24,9 @@ from ..errors import EINetError
 
 KINDS = ("exact", "hnsw", "ivfpq", "qdrant")
 DEFAULTS = {"exact": {}, "hnsw": {"M": 32, "ef_construction": 80, "ef_search": 96},
-            # nlist 0: 4 sqrt(N). k-means trains on train_per_list points per list: faiss' cap is 256, but 64
-            # (above its minimum of 39) makes a 1e7-entry build about 3x faster at the same recall after re-ranking.
+            # nlist 0: 4 sqrt(N). k-means trains on train_per_list points per list: faiss' cap is 256; 64 (above
+            # its minimum of 39) quarters the k-means work of a large map, and re-ranking keeps recall
+            # (benchmarks/map_scale.py measures it).
             "ivfpq": {"nlist": 0, "m": 32, "nbits": 8, "nprobe": 32, "rerank": 100, "train_per_list": 64},
             "qdrant": {"collection": "einet", "url": None}}
 INDEX_FILE = "index.faiss"
