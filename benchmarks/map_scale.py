@@ -4,15 +4,17 @@ search, for the map indexes (einet.online.index) beside a plain NumPy brute forc
 Descriptors: 256-d, unit norm, made to have the neighbour structure of trained place descriptors rather
 than that of random vectors. Places lie along routes: a route is a smooth random walk in a 32-dimensional
 subspace (the intrinsic dimension of trained descriptors is low), embedded in 256-d by a random rotation;
-each place is visited `visits` times with per-visit noise; queries are new visits of random places. So each
-query has several near-equal neighbours (the other visits, the next places along the road): the hard case
-for recall@1 against exact search. The script prints the ratio of the second to the first neighbour's
+each place is visited `visits` times with per-visit noise; a query is a random map entry with 256-d noise of
+about its own norm added (then renormalised), far enough from its source that each query has several
+near-equal neighbours (the other visits, the next places along the road): the hard case for recall@1 against
+exact search. The script prints the ratio of the second to the first neighbour's
 distance, for these and, when the learning benchmark's runs exist, for trained OverlapTransformer
 descriptors: an easier synthetic set would show a larger ratio.
 
     python benchmarks/map_scale.py [--sizes 1e4,1e5,1e6] [--queries 200] [--work /tmp/map_scale]
-(1e7 entries need about 10 GB of disk for the descriptors and a long IVF-PQ build; the HNSW and NumPy
-rows stop at --max-hnsw and --max-numpy entries.)
+(1e7 entries need about 10 GB of disk for the descriptors and about half an hour of IVF-PQ build on one
+core; the HNSW and NumPy rows stop at --max-hnsw and --max-numpy entries: HNSW keeps 2.3 kB an entry in
+RAM, 23 GB at 1e7.) The committed table: --sizes 1e4,1e5,1e6,1e7 --max-hnsw 1e6 --threads 1.
 """
 
 from __future__ import annotations
