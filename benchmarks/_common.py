@@ -28,11 +28,12 @@ def print_table(title: str, header: list[str], rows: list[list]) -> None:
         print("| " + " | ".join(str(x).ljust(w) for x, w in zip(row, widths)) + " |")
 
 
-def save(name: str, payload: dict) -> Path:
+def save(name: str, payload: dict, out: Path | None = None) -> Path:
+    """Write payload, with the machine's description, to `out` or benchmarks/results/NAME.json."""
     from einet.io import write_json
 
     RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / f"{name}.json"
+    path = out or RESULTS / f"{name}.json"
     write_json(path, {"machine": machine(), **payload})
     return path
 

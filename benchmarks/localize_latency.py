@@ -72,11 +72,7 @@ def main(argv=None) -> dict:
                 f"scene {scenes[-1]} ({results[0]['frames']} frames) against a map of {args.map_scenes} scenes",
                 ["model", "preset", "params M", *STAGES, "p99 vs reference"], rows)
     payload = {"threads": torch.get_num_threads(), "scene": scenes[-1], "results": results}
-    if args.out:
-        from einet.io import write_json
-
-        write_json(args.out, payload)
-    print(f"written {args.out or save('localize_latency', payload)}")
+    print(f"written {save('localize_latency', payload, args.out)}")
     return payload
 
 

@@ -165,11 +165,7 @@ def main(argv=None) -> dict:
           + (f", trained OT descriptors {real:.3f}" if real else ""))
     payload = {"results": results, "neighbour_ratio": {"synthetic": synthetic_ratio, "trained_ot": real},
                "queries": args.queries}
-    if args.out:
-        from einet.io import write_json
-
-        write_json(args.out, payload)
-    print(f"written {args.out or save('map_scale', payload)}")
+    print(f"written {save('map_scale', payload, args.out)}")
     return payload
 
 
