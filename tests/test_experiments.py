@@ -10,7 +10,7 @@ import pytest
 from einet.cli import main
 from einet.errors import EINetError
 from einet.experiments import ExperimentConfig, run_experiments
-from einet.experiments.demo import DEMO, run_demo
+from einet.experiments.demo import DEMO, DEMO_WORLD, run_demo
 from einet.train.config import TrainConfig
 
 ONE_STEP = dict(preset="tiny", train=TrainConfig(epochs=1, steps_per_epoch=1, lr=1e-4, validate=False))
@@ -102,3 +102,17 @@ def test_experiments_cli_help_and_bad_table(capsys):
     assert "Table I" in capsys.readouterr().out
     assert main(["experiments", "--dataroot", "x", "--version", "v1.0-trainval", "--out", "y", "--tables", "I,V"]) == 2
     assert "unknown table(s) ['V']" in capsys.readouterr().err
+
+
+def test_demo_world_is_the_small_worlds_boston_seaport():
+    """The demo renders only the location its Table I uses, and the same drives as the full `small` world."""
+    from einet.synth.generate import plan_world
+    from einet.synth.presets import get_preset
+
+    full, demo = plan_world(get_preset("small"), 0), plan_world(get_preset("small", **DEMO_WORLD), 0)
+    assert DEMO.tables == ("I",) and len(full) == 4 and len(demo) == 1  # Table I: boston-seaport alone
+
+    def drives(logs):
+        return [(log.date, [(s.name, s.sample_tokens) for s in log.scenes]) for log in logs]
+
+    assert drives(demo[0][1]) == drives(full[0][1])

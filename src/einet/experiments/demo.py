@@ -1,9 +1,9 @@
 """`einet demo`: the whole pipeline on the synthetic `small` world in under 20 minutes on a 2-core CPU.
 
-Generates the world (reused when it exists), builds NUSC-PR, preprocesses, trains OverlapTransformer,
-LCPR and EINet (tiny presets) for a fixed budget, scores them with EINet's untrained initialisation and
-the training-free descriptors as a floor, and prints a Table I-style table. A second run reuses the world,
-the splits, the cache and the finished runs.
+Generates the world's boston-seaport, the only location Table I uses (reused when it exists), builds
+NUSC-PR, preprocesses, trains OverlapTransformer, LCPR and EINet (tiny presets) for a fixed budget, scores
+them with EINet's untrained initialisation and the training-free descriptors as a floor, and prints a
+Table I-style table. A second run reuses the world, the splits, the cache and the finished runs.
 """
 
 from __future__ import annotations
@@ -26,9 +26,17 @@ DEMO = ExperimentConfig(
     budgets={"ot": {"epochs": 5, "steps_per_epoch": 0}})
 
 
+# Table I trains and tests on boston-seaport alone: the `small` world's other three locations would be a
+# quarter of an hour's rendering nobody reads. Boston-seaport is the world's first location, so its frames
+# are the same as in the full `small` world.
+DEMO_WORLD = {"locations": ("boston-seaport",), "logs_per_location": (12,), "scenes_per_location": (24,)}
+
+
 def run_demo(out: str | Path = "data/demo", workers: int = 2, progress: bool = True,
-             cfg: ExperimentConfig = DEMO, world_preset: str = "small", **world_overrides) -> dict:
+             cfg: ExperimentConfig = DEMO, world_preset: str = "small", world_overrides: dict | None = None) -> dict:
     out = Path(out)
     world = out / "world"
+    if world_overrides is None:
+        world_overrides = DEMO_WORLD if world_preset == "small" else {}
     generate(world, world_preset, seed=0, workers=workers, progress=progress, **world_overrides)
     return run_experiments(world, "v1.0-trainval", out / "report", cfg, progress)
