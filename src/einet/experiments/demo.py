@@ -1,4 +1,4 @@
-"""`einet demo`: the whole pipeline on the synthetic `small` world in under 20 minutes on a 2-core CPU.
+"""`einet demo`: the whole pipeline on the synthetic `small` world in about 20 minutes on a 2-core CPU.
 
 Generates the world's boston-seaport, the only location Table I uses (reused when it exists), builds
 NUSC-PR, preprocesses, trains OverlapTransformer, LCPR and EINet (tiny presets) for a fixed budget, scores
@@ -26,8 +26,8 @@ DEMO = ExperimentConfig(
     budgets={"ot": {"epochs": 5, "steps_per_epoch": 0}})
 
 
-# Table I trains and tests on boston-seaport alone: the `small` world's other three locations would be a
-# quarter of an hour's rendering nobody reads. Boston-seaport is the world's first location, so its frames
+# Table I trains and tests on boston-seaport alone: the `small` world's other three locations would be
+# four minutes of rendering nobody reads. Boston-seaport is the world's first location, so its frames
 # are the same as in the full `small` world.
 DEMO_WORLD = {"locations": ("boston-seaport",), "logs_per_location": (12,), "scenes_per_location": (24,)}
 
