@@ -30,10 +30,11 @@ from .degrade import parse_degradations
 
 def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out: str | Path,
                    query_set: str = "test", ns=DEFAULT_NS, figure: bool = True, info: dict | None = None,
-                   locations=None, degrade: str = "") -> dict:
+                   locations=None, degrade: str = "", known: dict | None = None) -> dict:
     """Descriptors of the database and queries of `locations` (default: all of the split's) ->
     OUT/results.json (with `info`), results.md, descriptors.npz and (figure=True) retrievals.png.
-    `degrade` (degrade.py) changes the queries' sensors; the database stays clean."""
+    `degrade` (degrade.py) changes the queries' sensors; the database stays clean. `known` (token -> vector,
+    from the same model: another query set's descriptors.npz) is reused, not described again."""
     split, out = Path(split), Path(out)
     locations = list(locations or load_manifest(split)["config"]["locations"])
     tokens = sorted({t for loc in locations for set_name in ("database", query_set)
@@ -48,7 +49,10 @@ def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out
         tokens = database + queries
         info = {**(info or {}), "degrade": degrade}
     else:
-        vectors = describe(model, loader, tokens)
+        known = known or {}
+        missing = [t for t in tokens if t not in known]
+        described = dict(zip(missing, describe(model, loader, missing))) if missing else {}
+        vectors = np.stack([known[t] if t in known else described[t] for t in tokens])
     table = dict(zip(tokens, vectors))
     result = evaluate_split(split, table, query_set, ns, locations=locations)
     result.update(model=name, **(info or {}))
@@ -69,8 +73,9 @@ def default_eval_dir(run: str | Path, query_set: str) -> Path:
 
 def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, version: str, query_set: str = "test",
                  epoch: int | None = None, out: str | Path | None = None, ns=DEFAULT_NS,
-                 figure: bool = True, locations=None, degrade: str = "") -> dict:
-    """A run's checkpoint (the latest by default) on a split; writes to OUT (default RUN/eval-<set>)."""
+                 figure: bool = True, locations=None, degrade: str = "", known: dict | None = None) -> dict:
+    """A run's checkpoint (the latest by default) on a split; writes to OUT (default RUN/eval-<set>).
+    `known`: descriptors of this checkpoint to reuse (evaluate_model)."""
     run, split = Path(run), Path(split)
     if not (run / "run.json").is_file():
         raise EINetError(f"{run}: not a training run (no run.json)")
@@ -87,7 +92,7 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
     return evaluate_model(model, meta["model"], FrameLoader(reader, meta["cache"]), split,
                           out or default_eval_dir(run, query_set), query_set, ns, figure,
                           info={"run": str(run), "epoch": epoch, "preset": meta["preset"]}, locations=locations,
-                          degrade=degrade)
+                          degrade=degrade, known=known)
 
 
 def retrieval_figure(reader: NuScenesReader, split: Path, location: str, query_set: str, table: dict, out: Path,

@@ -1,0 +1,40 @@
+"""evaluate_model reuses descriptors it is given (another query set's, same model): one database pass."""
+
+import numpy as np
+import torch
+
+import einet.evaluate.run as run_module
+from einet.benchmark.evaluate import load_descriptors
+from einet.benchmark.files import load_set
+from einet.data import FrameLoader
+from einet.evaluate.run import evaluate_model
+from einet.models import create_model
+from einet.nuscenes import NuScenesReader
+
+
+def test_validation_after_test_describes_only_the_validation_queries(tiny_train_inputs, tmp_path, monkeypatch):
+    world, split, cache = tiny_train_inputs
+    loader = FrameLoader(NuScenesReader(world, "v1.0-trainval"), cache)
+    torch.manual_seed(0)
+    model = create_model("ot", preset="tiny")
+    described = []
+    real_describe = run_module.describe
+
+    def counting_describe(model, loader, tokens, *args, **kwargs):
+        described.extend(tokens)
+        return real_describe(model, loader, tokens, *args, **kwargs)
+
+    monkeypatch.setattr(run_module, "describe", counting_describe)
+    evaluate_model(model, "ot", loader, split, tmp_path / "test", "test", figure=False)
+    known = load_descriptors(tmp_path / "test" / "descriptors.npz")
+    described.clear()
+    reused = evaluate_model(model, "ot", loader, split, tmp_path / "val", "val", figure=False, known=known)
+    database, val = (load_set(split, "boston-seaport", s).tokens for s in ("database", "val"))
+    assert len(val) and sorted(described) == sorted(set(val) - set(known))  # the database was not described again
+    assert set(database) <= set(known)
+
+    fresh = evaluate_model(model, "ot", loader, split, tmp_path / "val-fresh", "val", figure=False)
+    assert reused["locations"] == fresh["locations"]
+    a, b = (load_descriptors(tmp_path / name / "descriptors.npz") for name in ("val", "val-fresh"))
+    # Equal up to float rounding: a batch of other frames changes the order of a few reductions.
+    assert a.keys() == b.keys() and all(np.allclose(a[t], b[t], atol=1e-5) for t in a)
