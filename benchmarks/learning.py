@@ -4,23 +4,30 @@ paper's orderings hold there.
 Trains OverlapTransformer, LCPR, EINet, EINet-rL and EINet-rC (their CPU presets) on the strict supervised
 split of the `medium` world's boston-seaport (48 logs over 240 days, traffic), each with one schedule (below)
 for every seed. Validation AR@1 after every epoch gives the learning curves; the last epoch is scored on the
-test queries; the training-free descriptors, scored on the same queries, are the floor. Writes
-benchmarks/results/learning.{json,md,png} and docs/learning.png. A second call reuses the world, the split,
-the cache and every finished run (an interrupted run resumes), so it can be stopped and continued.
+test queries; the training-free descriptors, scored on the same queries, are the floor. Runs train side by
+side, one per core and one torch thread each (--jobs). Writes benchmarks/results/learning.{json,md,png} and
+docs/learning.png. A second call reuses the world, the split, the cache and every finished run (an
+interrupted run resumes), so it can be stopped and continued.
 
     python benchmarks/learning.py [--work data/learning] [--seeds 0,1,2] [--models ot,lcpr,einet,einet_rl,einet_rc]
+                                  [--jobs 2]
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import os
 import shutil
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, print_table, save  # noqa: E402
@@ -39,9 +46,10 @@ SCHEDULES = {
     "einet_rc": dict(preset="cpu", epochs=2, steps_per_epoch=160, lr=1e-4, lr_step=2),
 }
 # Variants of a model for the design questions measured on this benchmark (same schedule as their model):
-# the pseudo-depth image's treatment of camera points outside the LiDAR's field of view, and the losses'
-# reduction (docs/learning.md).
+# the pseudo-depth image's treatment of camera points outside the LiDAR's field of view, the losses'
+# reduction, and the range-image columns each branch reads (264 as OT's tiny preset, not 132) (docs/learning.md).
 VARIANTS = {
+    "einet_264": ("einet", {"column_pool": 4}),
     "einet_clamp": ("einet", {"pseudo_outside": "clamp"}),
     "einet_wide": ("einet", {"pseudo_fov_deg": (25.0, -30.0)}),
     "einet_sum": ("einet", {"depth_reduction": "sum", "reprojection_reduction": "sum"}),
@@ -69,8 +77,9 @@ def model_of(name: str) -> tuple[str, dict]:
     return VARIANTS.get(name, (name, {}))
 
 
-def train_run(world: Path, split: Path, cache: Path, run: Path, name: str, seed: int) -> float:
-    """Train (or finish) one run; returns the minutes its training took, as logged."""
+def train_run(world: Path, split: Path, cache: Path, run: Path, name: str, seed: int, progress: bool = True) -> None:
+    """Train (or finish) one run. Every epoch but the last is validated in the loop; the last epoch's
+    validation comes from `final_scores`, which describes the database once for validation and test queries."""
     from einet.train.checkpoint import latest_epoch
     from einet.train.config import TrainConfig
     from einet.train.loop import train
@@ -78,12 +87,13 @@ def train_run(world: Path, split: Path, cache: Path, run: Path, name: str, seed:
     model, overrides = model_of(name)
     # One recipe (Adam, x0.5 decays, the split's negatives) for every model: only the model changes.
     cfg = TrainConfig(model=model, seed=seed, validate=True, recipe="paper-common", **SCHEDULES[model])
-    last = latest_epoch(run)
-    if last is None and run.exists():
+    if latest_epoch(run) is None and run.exists():
         shutil.rmtree(run)  # died before its first checkpoint
-    if last is None or last < cfg.epochs:
-        train(world, VERSION, split, cache, run, cfg, resume=last is not None, progress=True, **overrides)
-    return sum(float(row["seconds"]) for row in read_log(run)) / 60
+    for epochs, validate in ((cfg.epochs - 1, True), (cfg.epochs, False)):
+        done = latest_epoch(run) or 0
+        if epochs > done:
+            train(world, VERSION, split, cache, run, replace(cfg, epochs=epochs, validate=validate),
+                  resume=done > 0, progress=progress, **overrides)
 
 
 def read_log(run: Path) -> list[dict]:
@@ -91,36 +101,66 @@ def read_log(run: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def test_scores(world: Path, split: Path, run: Path) -> dict:
+def val_and_test(folder, evaluate) -> dict:
+    """{"test": result, "val": result}, read from folder(set)/results.json where found, else made by
+    evaluate(set, out, known). Validation reuses the test pass's database descriptors: one database pass."""
     import msgspec
 
+    from einet.benchmark.evaluate import load_descriptors
+
+    scores = {}
+    for query_set in ("test", "val"):
+        out = folder(query_set)
+        if (out / "results.json").is_file():
+            scores[query_set] = msgspec.json.decode((out / "results.json").read_bytes())
+            continue
+        known = load_descriptors(folder("test") / "descriptors.npz") if query_set == "val" else None
+        scores[query_set] = evaluate(query_set, out, known)
+    return scores
+
+
+def final_scores(world: Path, split: Path, run: Path) -> dict:
+    """Validation and test results of the run's last checkpoint (kept in RUN/eval-{val,test})."""
     from einet.evaluate.run import evaluate_run
 
-    out = run / "eval-test"
-    if (out / "results.json").is_file():
-        return msgspec.json.decode((out / "results.json").read_bytes())
-    return evaluate_run(run, split, world, VERSION, "test", out=out, ns=NS, figure=False)
+    return val_and_test(lambda query_set: run / f"eval-{query_set}",
+                        lambda query_set, out, known: evaluate_run(run, split, world, VERSION, query_set, out=out,
+                                                                   ns=NS, figure=False, known=known))
 
 
-def floor_scores(world: Path, split: Path, cache: Path, work: Path) -> dict:
-    """Test and validation AR@N of the training-free descriptors."""
-    import msgspec
+def one_run(work: Path, name: str, seed: int, progress: bool = True) -> dict:
+    """Train and score one (model, seed): its curve, its test result, its minutes."""
+    started = time.perf_counter()
+    world, split, cache = work / "world", work / "split", work / "cache"
+    run = work / "runs" / name / f"seed{seed}"
+    train_run(world, split, cache, run, name, seed, progress)
+    scores = final_scores(world, split, run)
+    log = read_log(run)
+    steps = SCHEDULES[model_of(name)[0]]["steps_per_epoch"]
+    return {"model": name, "seed": seed, "steps": [int(r["epoch"]) * steps for r in log],
+            "val_ar1": [float(r["val_ar@1"]) for r in log[:-1]] + [recall(scores["val"], 1)], "test": scores["test"],
+            "train_minutes": sum(float(r["seconds"]) for r in log) / 60,
+            "minutes_this_invocation": (time.perf_counter() - started) / 60}
 
+
+def one_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def floor_scores(work: Path, name: str) -> dict:
+    """Validation and test results of a training-free descriptor (kept in WORK/floor/NAME-{val,test})."""
     from einet.data import FrameLoader
     from einet.evaluate.run import evaluate_model
     from einet.models import create_model
     from einet.nuscenes import NuScenesReader
 
-    loader = FrameLoader(NuScenesReader(world, VERSION), cache)
-    scores = {}
-    for name in FLOOR:
-        for query_set in ("test", "val"):
-            out = work / "floor" / f"{name}-{query_set}"
-            found = out / "results.json"
-            scores[name, query_set] = (msgspec.json.decode(found.read_bytes()) if found.is_file() else
-                                       evaluate_model(create_model(name), name, loader, split, out, query_set, NS,
-                                                      figure=False))
-    return scores
+    loader = FrameLoader(NuScenesReader(work / "world", VERSION), work / "cache")
+    return val_and_test(lambda query_set: work / "floor" / f"{name}-{query_set}",
+                        lambda query_set, out, known: evaluate_model(create_model(name), name, loader,
+                                                                     work / "split", out, query_set, NS,
+                                                                     figure=False, known=known))
 
 
 def recall(result: dict, n: int) -> float:
@@ -165,6 +205,27 @@ def check_targets(table: list[dict], fusion: float) -> tuple[dict, dict]:
     return spread, targets
 
 
+def run_all(work: Path, runs: list[tuple[str, int]], jobs: int) -> tuple[dict, dict]:
+    """Every (model, seed) run and the training-free floor, `jobs` at a time, each in its own process with
+    one torch thread: the small CPU presets gain little from a second thread (benchmarks/train_step.py), so
+    runs side by side finish sooner, and a run's numbers do not depend on the machine's core count."""
+    # The fusion models' CPU-preset runs take longest: start them first so the cheap ones fill the gaps.
+    runs = sorted(runs, key=lambda r: SCHEDULES[model_of(r[0])[0]]["preset"] != "cpu")
+    done, floor = {}, {}
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=one_thread) as pool:
+        futures = {pool.submit(one_run, work, model, seed, jobs == 1): (model, seed) for model, seed in runs}
+        futures.update({pool.submit(floor_scores, work, name): name for name in FLOOR})
+        for future in tqdm(as_completed(futures), total=len(futures), desc="learning benchmark", disable=jobs == 1):
+            key, result = futures[future], future.result()
+            if isinstance(key, str):
+                floor[key] = result
+            else:
+                done[key] = result
+                tqdm.write(f"{key[0]} seed {key[1]}: test AR@1 {recall(result['test'], 1):.1f}, "
+                           f"{result['minutes_this_invocation']:.1f} min")
+    return done, floor
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--work", type=Path, default=Path("data/learning"), help="world, split, cache and runs")
@@ -172,6 +233,8 @@ def main(argv=None) -> dict:
     parser.add_argument("--models", default=",".join(SCHEDULES),
                         help=f"comma-separated models or variants ({', '.join(VARIANTS)})")
     parser.add_argument("--workers", type=int, default=2, help="processes for the world and the cache")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="runs trained at once, one torch thread each (default: one per core)")
     parser.add_argument("--tag", default="", help="write learning-TAG.{json,md,png} (a comparison of variants) "
                                                   "instead of the main results and docs/learning.png")
     args = parser.parse_args(argv)
@@ -183,17 +246,12 @@ def main(argv=None) -> dict:
     unknown = [m for m in models if model_of(m)[0] not in SCHEDULES]
     if unknown:
         parser.error(f"unknown model or variant {unknown}; choose among {', '.join([*SCHEDULES, *VARIANTS])}")
-    curves, tests, minutes = {}, {}, {}
-    for model in models:
-        for seed in seeds:
-            run = args.work / "runs" / model / f"seed{seed}"
-            minutes[model, seed] = train_run(world, split, cache, run, model, seed)
-            log = read_log(run)
-            steps = SCHEDULES[model_of(model)[0]]["steps_per_epoch"]
-            curves.setdefault(model, []).append({"seed": seed, "steps": [int(r["epoch"]) * steps for r in log],
-                                                 "val_ar1": [float(r["val_ar@1"]) for r in log]})
-            tests[model, seed] = test_scores(world, split, run)
-    floor = floor_scores(world, split, cache, args.work)
+    runs = [(model, seed) for model in models for seed in seeds]
+    done, floor = run_all(args.work, runs, args.jobs)
+    curves = {model: [{k: done[model, s][k] for k in ("seed", "steps", "val_ar1")} for s in seeds]
+              for model in models}
+    tests = {key: r["test"] for key, r in done.items()}
+    minutes = {key: r["train_minutes"] for key, r in done.items()}
 
     rows, table = [], []
     for model in models:
@@ -202,22 +260,23 @@ def main(argv=None) -> dict:
         entry = {"model": model, "overrides": model_of(model)[1], "preset": sched["preset"],
                  "steps": sched["epochs"] * sched["steps_per_epoch"],
                  "train_minutes": float(np.mean([minutes[model, s] for s in seeds])),
+                 "run_minutes_this_invocation": [done[model, s]["minutes_this_invocation"] for s in seeds],
                  **{f"ar@{n}": [float(v) for v in ar[n]] for n in NS}}
         table.append(entry)
         rows.append([model, sched["preset"], entry["steps"], f"{entry['train_minutes']:.1f}",
                      *[f"{ar[n].mean():.1f} ± {ar[n].std(ddof=1) if len(seeds) > 1 else 0:.1f}" for n in NS]])
     for name in FLOOR:
-        rows.append([f"{name} (training-free)", "", "", "", *[f"{recall(floor[name, 'test'], n):.1f}" for n in NS]])
+        rows.append([f"{name} (training-free)", "", "", "", *[f"{recall(floor[name]['test'], n):.1f}" for n in NS]])
     header = ["method", "preset", "steps", "train min", *[f"AR@{n}" for n in NS]]
-    queries = floor[FLOOR[0], "test"]["locations"][LOCATION]
+    queries = floor[FLOOR[0]]["test"]["locations"][LOCATION]
     title = (f"Learning benchmark: test AR@N (%), mean ± std over seeds {seeds}; {queries['queries']} test queries "
              f"of {LOCATION} ({queries['queries_without_ground_truth']} without a database frame within 9 m)")
     print_table(title, header, rows)
 
-    spread, targets = check_targets(table, recall(floor["handcrafted_fusion", "test"], 1))
+    spread, targets = check_targets(table, recall(floor["handcrafted_fusion"]["test"], 1))
     for name, value in targets.items():
         print(f"- {name}: {value}")
-    floor_val = {name: recall(floor[name, "val"], 1) for name in FLOOR}
+    floor_val = {name: recall(floor[name]["val"], 1) for name in FLOOR}
     RESULTS.mkdir(exist_ok=True)
     name = f"learning-{args.tag}" if args.tag else "learning"
     curve_figure(curves, floor_val, RESULTS / f"{name}.png")
@@ -228,12 +287,14 @@ def main(argv=None) -> dict:
     (RESULTS / f"{name}.md").write_text(f"{title}\n\n{markdown}")
     payload = {"seeds": seeds, "schedules": {m: SCHEDULES[model_of(m)[0]] for m in models}, "table": table,
                "curves": curves,
-               "floor": {f"{n}/{q}": {str(k): recall(r, k) for k in NS} for (n, q), r in floor.items()},
+               "floor": {f"{n}/{q}": {str(k): recall(r, k) for k in NS} for n, sets in floor.items()
+                         for q, r in sets.items()},
                "spread_ar1": spread, "targets": {k: v for k, v in targets.items()},
-               # Runs and scores found in --work are reused: this invocation's minutes cover only what it did;
-               # the training minutes (validation included) are summed from every run's log.
+               # Runs and scores found in --work are reused: this invocation's minutes cover only what it did
+               # (wall clock, `jobs` runs at a time); the training minutes (validation and evaluation excluded)
+               # are summed from every run's log.
                "minutes_this_invocation": (time.perf_counter() - started) / 60, "minutes_preparing": prepared / 60,
-               "train_minutes_sum": float(sum(minutes.values()))}
+               "train_minutes_sum": float(sum(minutes.values())), "jobs": args.jobs}
     print(f"\nwritten {save(name, payload)}, {RESULTS / f'{name}.png'}, {docs}")
     return payload
 
