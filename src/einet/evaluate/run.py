@@ -34,7 +34,8 @@ def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out
     """Descriptors of the database and queries of `locations` (default: all of the split's) ->
     OUT/results.json (with `info`), results.md, descriptors.npz and (figure=True) retrievals.png.
     `degrade` (degrade.py) changes the queries' sensors; the database stays clean. `known` (token -> vector,
-    from the same model: another query set's descriptors.npz) is reused, not described again."""
+    from the same model: another query set's descriptors.npz) is reused, not described again
+    (clean sensors only: with `degrade` every frame is described)."""
     split, out = Path(split), Path(out)
     locations = list(locations or load_manifest(split)["config"]["locations"])
     tokens = sorted({t for loc in locations for set_name in ("database", query_set)
