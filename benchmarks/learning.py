@@ -58,18 +58,22 @@ FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
 CACHE_SIZE = (64, 96)  # EINet's CPU preset's working resolution (the others resize images at load)
 
 
-def prepare(work: Path, workers: int) -> tuple[Path, Path, Path]:
+def layout(work: Path) -> tuple[Path, Path, Path]:
+    """The world, split and cache folders inside --work."""
+    return work / "world", work / "split", work / "cache"
+
+
+def prepare(work: Path, workers: int) -> None:
     from einet.benchmark import SplitConfig, build
     from einet.preprocess.cache import CacheConfig
     from einet.preprocess.run import preprocess
     from einet.synth import generate
 
-    world, split, cache = work / "world", work / "split", work / "cache"
+    world, split, cache = layout(work)
     generate(world, "medium", seed=0, workers=workers, progress=True)
     if not (split / "manifest.json").is_file():
         build(world, VERSION, SplitConfig(protocol="strict", locations=(LOCATION,)), split)
     preprocess(world, VERSION, split, cache, CacheConfig(*CACHE_SIZE), workers=workers, progress=True)
-    return world, split, cache
 
 
 def model_of(name: str) -> tuple[str, dict]:
@@ -131,7 +135,7 @@ def final_scores(world: Path, split: Path, run: Path) -> dict:
 def one_run(work: Path, name: str, seed: int, progress: bool = True) -> dict:
     """Train and score one (model, seed): its curve, its test result, its minutes."""
     started = time.perf_counter()
-    world, split, cache = work / "world", work / "split", work / "cache"
+    world, split, cache = layout(work)
     run = work / "runs" / name / f"seed{seed}"
     train_run(world, split, cache, run, name, seed, progress)
     scores = final_scores(world, split, run)
@@ -156,10 +160,11 @@ def floor_scores(work: Path, name: str) -> dict:
     from einet.models import create_model
     from einet.nuscenes import NuScenesReader
 
-    loader = FrameLoader(NuScenesReader(work / "world", VERSION), work / "cache")
+    world, split, cache = layout(work)
+    loader = FrameLoader(NuScenesReader(world, VERSION), cache)
     return val_and_test(lambda query_set: work / "floor" / f"{name}-{query_set}",
                         lambda query_set, out, known: evaluate_model(create_model(name), name, loader,
-                                                                     work / "split", out, query_set, NS,
+                                                                     split, out, query_set, NS,
                                                                      figure=False, known=known))
 
 
@@ -239,7 +244,7 @@ def main(argv=None) -> dict:
                                                   "instead of the main results and docs/learning.png")
     args = parser.parse_args(argv)
     started = time.perf_counter()
-    world, split, cache = prepare(args.work, args.workers)
+    prepare(args.work, args.workers)
     prepared = time.perf_counter() - started
     seeds = [int(s) for s in args.seeds.split(",")]
     models = args.models.split(",")
