@@ -45,6 +45,8 @@ def run_summary(args) -> int:
                  f"{r.lr_step} epochs, {r.epochs} epochs, {r.negatives} negatives"
                  + (f", weight decay {r.weight_decay:g}" if r.weight_decay else "")
                  + (f", momentum {r.momentum:g}" if r.momentum else "") + f"\n  source: {r.source}")
+        if model.warmup:
+            line += f"\nwarm-up stage (`einet train --warmup-steps N`): {model.warmup}"
     print(line + "\n")
     print(f"{'module':<{width}}  {'parameters':>12}  output")
     for name, n, shape in rows:

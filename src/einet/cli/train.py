@@ -22,6 +22,9 @@ TRAIN_HELP = {
     "weight_decay": "weight decay (L2) of the optimiser",
     "momentum": "SGD momentum",
     "steps_per_epoch": "fixed budget of steps per epoch (0: every training tuple once)",
+    "warmup_steps": "steps of the model's warm-up stage before the first epoch, one frame each (EINet: its camera "
+                    "branch learns depth from the LiDAR alone; `einet model summary` says which models have one)",
+    "warmup_lr": "learning rate of the warm-up stage's own Adam",
     "seed": "random seed of the model's initialisation and the tuple order",
     "validate": "validation AR@N after every epoch",
     "locations": "locations of the split to train and validate on (default: all)",

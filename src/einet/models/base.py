@@ -16,7 +16,10 @@
 - `lidar_channels`: how many channels of `lidar_range` it reads (1: the range alone, so live inputs need
   neither the JPEGs nor the rendering for it);
 - `pretrainable`: its config's `pretrained` picks the image encoder's initialisation (ImageNet, a file, none);
-- `recipe`: how its authors trained it (recipe.py), the default of `einet train`.
+- `recipe`: how its authors trained it (recipe.py), the default of `einet train`;
+- `warmup`: what its warm-up stage trains, "" where it has none; `einet train --warmup-steps N` takes N steps
+  of `warmup_loss(batch)` (one training frame with `warmup_inputs` a step, an optimiser of its own over
+  `warmup_parameters()`) before the first epoch.
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ class PlaceModel(nn.Module):
     recipe: Recipe = PAPER_COMMON
     pretrainable: bool = False  # its config has `pretrained` (an ImageNet-initialisable image encoder)
     lidar_channels: int = 5  # channels of `lidar_range` forward reads: 5 (range, R, G, B, visible) or 1 (range)
+    warmup: str = ""
+    warmup_inputs: tuple[str, ...] = ()
 
     def __init__(self):
         super().__init__()
@@ -66,6 +71,12 @@ class PlaceModel(nn.Module):
     def training_loss(self, outputs: dict, batch: dict, positives: int, negatives: int,
                       generator: torch.Generator | None = None) -> dict:
         raise NotImplementedError(f"{type(self).__name__} has no training loss (a training-free descriptor)")
+
+    def warmup_loss(self, batch: dict) -> torch.Tensor:
+        raise NotImplementedError(f"{type(self).__name__} has no warm-up stage")
+
+    def warmup_parameters(self) -> list[nn.Parameter]:
+        return []
 
     def initialise(self, batches: Iterable[dict]) -> None:
         """Data-dependent initialisation from batches of training frames (no-op by default)."""

@@ -27,6 +27,8 @@ class TrainConfig:
     momentum: float | None = None
     seed: int = 0
     steps_per_epoch: int = 0  # 0: every training tuple once per epoch; >0: a fixed budget
+    warmup_steps: int = 0  # steps of the model's warm-up stage (PlaceModel.warmup) before the first epoch
+    warmup_lr: float = 1e-3  # the warm-up's own Adam: depth from a random encoder needs 1e-3 to learn in minutes
     validate: bool = True
     locations: tuple[str, ...] = ()  # train and validate on these locations of the split (default: all)
     device: str = "auto"  # auto: the GPU when there is one
@@ -47,6 +49,9 @@ class TrainConfig:
             raise EINetError(f"train config: {', '.join(bad)} out of range (epochs >= 1, lr > 0, lr_step >= 1, "
                              f"0 < lr_gamma <= 1, weight_decay and momentum >= 0, optimizer in {OPTIMIZERS}, "
                              "negatives fixed or mined)")
+        if self.warmup_steps < 0 or not self.warmup_lr > 0:
+            raise EINetError(f"train config: 'warmup_steps' must be >= 0 and 'warmup_lr' > 0, got "
+                             f"{self.warmup_steps} and {self.warmup_lr}")
         if self.mine_candidates < 1 or self.mine_hardest < 1:
             raise EINetError("train config: 'mine_candidates' and 'mine_hardest' must be >= 1, got "
                              f"{self.mine_candidates} and {self.mine_hardest}")

@@ -5,7 +5,8 @@ loss (`PlaceModel.training_loss`). Randomness comes from generators seeded by (s
 `--resume` continues exactly. Each epoch writes a checkpoint, appends to RUN/log.csv and TensorBoard events
 (RUN/tensorboard) and, with validation, reports AR@N on the split's validation queries. Under torchrun
 the tuples are shared out over the processes (`distributed.py`). With `negatives="mined"` each step's
-negatives are mined from the database instead of read from the split (`mining.py`).
+negatives are mined from the database instead of read from the split (`mining.py`). With `warmup_steps`
+a fresh run starts with the model's warm-up stage (`warmup.py`); its seconds count in epoch 1's.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from .config import TrainConfig
 from .descriptors import describe
 from .distributed import Distributed, to_device
 from .mining import NegativeMiner
+from .warmup import warm_up
 
 
 def validate(model, loader: FrameLoader, split: Path, locations=()) -> dict:
@@ -147,6 +149,8 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     if model_class(cfg.model).training_free():
         raise EINetError(f"model {cfg.model!r} is training-free (no loss to train); evaluate it with einet evaluate")
     model = create_model(cfg.model, preset=cfg.preset, **model_overrides)
+    if cfg.warmup_steps and not model.warmup:
+        raise EINetError(f"train config: 'warmup_steps' is {cfg.warmup_steps}, but {name} has no warm-up stage")
     cfg = cfg.resolved()  # the recipe's settings filled in: what run.json records
     manifest = load_manifest(split)
     # Paths resolved: `einet evaluate` may run from another folder.
@@ -190,8 +194,6 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
         raise EINetError(f"{run} already holds checkpoints; pass --resume or choose another --out")
     else:
         initialise(model, loader, split, cfg.seed, dist.device)
-    net = dist.wrap(model)
-    amp = cfg.amp and dist.device.type == "cuda"
     steps = cfg.steps_per_epoch or len(tuples)
     if steps < dist.world:
         raise EINetError(f"{steps} steps per epoch cannot be shared out over {dist.world} processes")
@@ -203,6 +205,11 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
         run.mkdir(parents=True, exist_ok=True)
         write_json(run / "run.json", meta)
         writer = SummaryWriter(str(run / "tensorboard"))
+    warmup_seconds = 0.0
+    if start == 0 and cfg.warmup_steps:  # before DDP wraps the model, which then shares rank 0's weights
+        warmup_seconds = warm_up(model, loader, tuples, cfg, dist.device, progress and dist.main, writer)
+    net = dist.wrap(model)
+    amp = cfg.amp and dist.device.type == "cuda"
     history = []
     for epoch in range(start + 1, cfg.epochs + 1):
         order = np.random.default_rng([cfg.seed, epoch]).permutation(len(tuples))
@@ -233,7 +240,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
                     writer.add_scalar(f"train/{key}", value.item(), (epoch - 1) * steps + step)
         scheduler.step()
         row = {"epoch": epoch, "loss": total / max(1, len(my_steps)), "lr": optimizer.param_groups[0]["lr"],
-               "seconds": round(time.perf_counter() - t0, 2)}
+               "seconds": round(time.perf_counter() - t0 + (warmup_seconds if epoch == 1 else 0.0), 2)}
         if dist.main:
             if cfg.validate:
                 row.update(validate(model, loader, split, cfg.locations))

@@ -4,6 +4,11 @@ forward(batch) reads `images` (B, 6, 3, H, W), `lidar_range` (B, 5, 32, 1056) re
 R, G, B, visible; EINet-rC reads channel 0 only) and `calib` {"intrinsics" (B, 6, 3, 3) at the working
 resolution, "cam_to_lidar" (B, 6, 4, 4)}; it returns the unit-norm descriptor, the pseudo depth maps, the
 pseudo range image and the deepest encoder features (for PoseNet). Training also reads `sparse_depth`.
+
+The warm-up stage (`einet train --warmup-steps N`, our addition, not the paper's): the camera branch alone
+learns depth from the LiDAR (L_d), one frame a step, before the joint training, so that the pseudo range
+image shows the scene from the first joint step. On the learning benchmark's short CPU schedule it makes
+place recognition worse (docs/learning.md). EINet-rL (no L_d) has no warm-up stage.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import torch
 from ...geometry import RangeImageSpec
 from ..base import PlaceModel
 from ..layers.overlap import OverlapModule, pool_columns
+from ..losses import depth_loss
 from .camera import CameraBranch
 from .config import PRESETS, EINetConfig
 from .fusion import CrossModalTransformer
@@ -27,6 +33,7 @@ class EINet(PlaceModel):
     presets = tuple(PRESETS)
     required_inputs = ("images", "lidar_range", "calib")
     training_inputs = ("sparse_depth",)  # L_d's targets
+    warmup_inputs = ("images", "sparse_depth")
     original = {"note": "not released by its authors; sizes from the paper (docs/architecture.md)",
                 "descriptor_dim": 256}
 
@@ -45,6 +52,16 @@ class EINet(PlaceModel):
         self.fusion = CrossModalTransformer(cfg.d_model, cfg.cross_heads, cfg.cross_blocks, cfg.clusters,
                                             cfg.descriptor_dim)
         self.posenet = PoseNet(self.camera.channels[-1])
+
+    @property
+    def warmup(self) -> str:
+        return "the camera branch learns depth from the LiDAR (L_d alone)" if self.cfg.depth_supervision else ""
+
+    def warmup_loss(self, batch: dict) -> torch.Tensor:
+        return depth_loss(self.camera(batch["images"])["depth"], batch["sparse_depth"], self.cfg.depth_reduction)
+
+    def warmup_parameters(self) -> list:
+        return list(self.camera.parameters())
 
     @property
     def lidar_channels(self) -> int:

@@ -1,0 +1,40 @@
+"""A model's warm-up stage (`PlaceModel.warmup`; EINet's: its camera branch learns depth from the LiDAR) before
+the first epoch: `warmup_steps` steps of `model.warmup_loss`, one training frame each, with an Adam of its own.
+
+The frames are those of the split's training tuples (queries and their database partners, never a test
+query) in an order seeded by the run's seed. Under torchrun every process takes the same steps, and
+DistributedDataParallel starts from rank 0's weights anyway.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from ..data import FrameLoader
+from .config import TrainConfig
+from .distributed import to_device
+
+
+def warm_up(model, loader: FrameLoader, tuples: list[list[str]], cfg: TrainConfig, device: torch.device,
+            progress: bool = True, writer=None) -> float:
+    """Take the warm-up steps; the seconds they took."""
+    started = time.perf_counter()
+    frames = sorted({token for t in tuples for token in t})
+    order = np.random.default_rng([cfg.seed, 0]).permutation(len(frames))
+    optimizer = torch.optim.Adam(model.warmup_parameters(), lr=cfg.warmup_lr)
+    bar = tqdm(range(cfg.warmup_steps), desc=f"{cfg.model} warm-up", disable=not progress)
+    for step in bar:
+        token = frames[order[step % len(frames)]]
+        batch = to_device(loader.batch([token], model.warmup_inputs, model.image_size), device)
+        loss = model.warmup_loss(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        bar.set_postfix(loss=f"{loss.item():.3f}")
+        if writer is not None:
+            writer.add_scalar("warmup/loss", loss.item(), step)
+    return time.perf_counter() - started
