@@ -45,14 +45,16 @@ SCHEDULES = {
     "einet_rl": dict(preset="cpu", epochs=2, steps_per_epoch=160, lr=1e-4, lr_step=2),
     "einet_rc": dict(preset="cpu", epochs=2, steps_per_epoch=160, lr=1e-4, lr_step=2),
 }
-# Variants of a model for the design questions measured on this benchmark (same schedule as their model):
-# the pseudo-depth image's treatment of camera points outside the LiDAR's field of view, the losses'
-# reduction, and the range-image columns each branch reads (264 as OT's tiny preset, not 132) (docs/learning.md).
+# Variants of a model for the design questions measured on this benchmark: (model, config overrides, schedule
+# changes). The pseudo-depth image's treatment of camera points outside the LiDAR's field of view, the losses'
+# reduction, the range-image columns each branch reads (264 as OT's tiny preset, not 132), and EINet's warm-up
+# stage (400 single-frame steps in which the camera branch learns depth from the LiDAR first) (docs/learning.md).
 VARIANTS = {
-    "einet_264": ("einet", {"column_pool": 4}),
-    "einet_clamp": ("einet", {"pseudo_outside": "clamp"}),
-    "einet_wide": ("einet", {"pseudo_fov_deg": (25.0, -30.0)}),
-    "einet_sum": ("einet", {"depth_reduction": "sum", "reprojection_reduction": "sum"}),
+    "einet_264": ("einet", {"column_pool": 4}, {}),
+    "einet_clamp": ("einet", {"pseudo_outside": "clamp"}, {}),
+    "einet_wide": ("einet", {"pseudo_fov_deg": (25.0, -30.0)}, {}),
+    "einet_sum": ("einet", {"depth_reduction": "sum", "reprojection_reduction": "sum"}, {}),
+    "einet_warmup": ("einet", {}, {"warmup_steps": 400}),
 }
 FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
 CACHE_SIZE = (64, 96)  # EINet's CPU preset's working resolution (the others resize images at load)
@@ -78,7 +80,14 @@ def prepare(work: Path, workers: int) -> None:
 
 def model_of(name: str) -> tuple[str, dict]:
     """A benchmark row's model and its config overrides."""
-    return VARIANTS.get(name, (name, {}))
+    model, overrides, _ = VARIANTS.get(name, (name, {}, {}))
+    return model, overrides
+
+
+def schedule_of(name: str) -> dict:
+    """A benchmark row's schedule: its model's, with a variant's changes."""
+    model, _, changes = VARIANTS.get(name, (name, {}, {}))
+    return {**SCHEDULES[model], **changes}
 
 
 def train_run(world: Path, split: Path, cache: Path, run: Path, name: str, seed: int, progress: bool = True) -> None:
@@ -90,7 +99,7 @@ def train_run(world: Path, split: Path, cache: Path, run: Path, name: str, seed:
 
     model, overrides = model_of(name)
     # One recipe (Adam, x0.5 decays, the split's negatives) for every model: only the model changes.
-    cfg = TrainConfig(model=model, seed=seed, validate=True, recipe="paper-common", **SCHEDULES[model])
+    cfg = TrainConfig(model=model, seed=seed, validate=True, recipe="paper-common", **schedule_of(name))
     if latest_epoch(run) is None and run.exists():
         shutil.rmtree(run)  # died before its first checkpoint
     for epochs, validate in ((cfg.epochs - 1, True), (cfg.epochs, False)):
@@ -140,7 +149,7 @@ def one_run(work: Path, name: str, seed: int, progress: bool = True) -> dict:
     train_run(world, split, cache, run, name, seed, progress)
     scores = final_scores(world, split, run)
     log = read_log(run)
-    steps = SCHEDULES[model_of(name)[0]]["steps_per_epoch"]
+    steps = schedule_of(name)["steps_per_epoch"]
     return {"model": name, "seed": seed, "steps": [int(r["epoch"]) * steps for r in log],
             "val_ar1": [float(r["val_ar@1"]) for r in log[:-1]] + [recall(scores["val"], 1)], "test": scores["test"],
             "train_minutes": sum(float(r["seconds"]) for r in log) / 60,
@@ -176,7 +185,7 @@ def curve_figure(curves: dict, floor_val: dict, out: Path) -> None:
     from einet.io.figures import pyplot, save_figure
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig, ax = plt.subplots(figsize=(9.5, 4.5))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for colour, (model, runs) in zip(colours, curves.items()):
         steps = np.array(runs[0]["steps"])
@@ -188,7 +197,7 @@ def curve_figure(curves: dict, floor_val: dict, out: Path) -> None:
     ax.set_xlabel("training steps (tuples of 1 query + 2 positives + 4 negatives)")
     ax.set_ylabel("validation AR@1 (%)")
     ax.set_title(f"Learning curves: medium world, {LOCATION}, strict protocol\n(band: min-max over seeds)", fontsize=10)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the axes: no curve hidden
     ax.grid(alpha=0.3)
     fig.tight_layout()
     save_figure(fig, out, dpi=100)
@@ -215,7 +224,7 @@ def run_all(work: Path, runs: list[tuple[str, int]], jobs: int) -> tuple[dict, d
     one torch thread: the small CPU presets gain little from a second thread (benchmarks/train_step.py), so
     runs side by side finish sooner, and a run's numbers do not depend on the machine's core count."""
     # The fusion models' CPU-preset runs take longest: start them first so the cheap ones fill the gaps.
-    runs = sorted(runs, key=lambda r: SCHEDULES[model_of(r[0])[0]]["preset"] != "cpu")
+    runs = sorted(runs, key=lambda r: schedule_of(r[0])["preset"] != "cpu")
     done, floor = {}, {}
     with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=one_thread) as pool:
         futures = {pool.submit(one_run, work, model, seed, jobs == 1): (model, seed) for model, seed in runs}
@@ -261,18 +270,20 @@ def main(argv=None) -> dict:
     rows, table = [], []
     for model in models:
         ar = {n: np.array([recall(tests[model, s], n) for s in seeds]) for n in NS}
-        sched = SCHEDULES[model_of(model)[0]]
+        sched = schedule_of(model)
+        warmup = sched.get("warmup_steps", 0)
         entry = {"model": model, "overrides": model_of(model)[1], "preset": sched["preset"],
-                 "steps": sched["epochs"] * sched["steps_per_epoch"],
+                 "steps": sched["epochs"] * sched["steps_per_epoch"], "warmup_steps": warmup,
                  "train_minutes": float(np.mean([minutes[model, s] for s in seeds])),
                  "run_minutes_this_invocation": [done[model, s]["minutes_this_invocation"] for s in seeds],
                  **{f"ar@{n}": [float(v) for v in ar[n]] for n in NS}}
         table.append(entry)
-        rows.append([model, sched["preset"], entry["steps"], f"{entry['train_minutes']:.1f}",
+        rows.append([model, sched["preset"], f"{warmup} + {entry['steps']}" if warmup else entry["steps"],
+                     f"{entry['train_minutes']:.1f}",
                      *[f"{ar[n].mean():.1f} ± {ar[n].std(ddof=1) if len(seeds) > 1 else 0:.1f}" for n in NS]])
     for name in FLOOR:
         rows.append([f"{name} (training-free)", "", "", "", *[f"{recall(floor[name]['test'], n):.1f}" for n in NS]])
-    header = ["method", "preset", "steps", "train min", *[f"AR@{n}" for n in NS]]
+    header = ["method", "preset", "steps (warm-up + tuples)", "train min", *[f"AR@{n}" for n in NS]]
     queries = floor[FLOOR[0]]["test"]["locations"][LOCATION]
     title = (f"Learning benchmark: test AR@N (%), mean ± std over seeds {seeds}; {queries['queries']} test queries "
              f"of {LOCATION} ({queries['queries_without_ground_truth']} without a database frame within 9 m)")
@@ -290,7 +301,7 @@ def main(argv=None) -> dict:
     markdown = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
     markdown += "".join("| " + " | ".join(map(str, r)) + " |\n" for r in rows)
     (RESULTS / f"{name}.md").write_text(f"{title}\n\n{markdown}")
-    payload = {"seeds": seeds, "schedules": {m: SCHEDULES[model_of(m)[0]] for m in models}, "table": table,
+    payload = {"seeds": seeds, "schedules": {m: schedule_of(m) for m in models}, "table": table,
                "curves": curves,
                "floor": {f"{n}/{q}": {str(k): recall(r, k) for k in NS} for n, sets in floor.items()
                          for q, r in sets.items()},
