@@ -83,6 +83,9 @@ def figure3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, 
     rows = [[m] + [cell(v) for v in c] for m, c in curves.items()]
     md = write_table(ws.root, "fig3", "Fig. 3: AR@x of the fusion methods, self-supervised (%)",
                      ["Method"] + [f"AR@{n}" for n in ns], rows, [_setting(cfg, "self-supervised"),
+                                                                  "recipes that mine negatives by position "
+                                                                  "(LCPR's) take the split's own negatives here: "
+                                                                  "self-supervised training has no positions",
                                                                   "curve: fig3.png"])
     return md + "\n![Fig. 3](fig3.png)\n", results
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import shutil
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import msgspec
@@ -32,6 +33,10 @@ def trained_run(ws: Workspace, cfg: ExperimentConfig, model: str, scheme: str, s
     """The run folder and the epoch to score (a run with more epochs than asked is scored at that epoch)."""
     run = ws.root / "runs" / scheme / model
     tc = cfg.train_config(model).resolved()
+    if scheme == "self-supervised" and tc.negatives == "mined":
+        # Mining (LCPR's and NetVLAD's recipes) ranks database frames by their distance to the query, and
+        # self-supervised training has no positions: such runs take the split's own negatives (said under Fig. 3).
+        tc = replace(tc, negatives="fixed")
     last = latest_epoch(run)
     if last is not None and not trained_on(run, split):
         # The workspace rebuilt this split (new data or a new split format): its old runs learnt other tuples.
