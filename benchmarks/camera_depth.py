@@ -29,16 +29,11 @@ def token_spread(tokens: torch.Tensor) -> float:
 
 
 def measure(run: Path, loader, tokens: list[str]) -> dict:
-    from einet.models import create_model, random_init
     from einet.models.layers.overlap import pool_columns
-    from einet.train.checkpoint import latest_epoch, load_checkpoint
+    from einet.online import PlaceRecognizer
     from einet.train.loop import run_info
 
-    meta = run_info(run)
-    model = create_model(meta["model"], preset=meta["preset"], **{**meta.get("overrides", {}),
-                                                                  **random_init(meta["model"])})
-    load_checkpoint(run, latest_epoch(run), model)
-    model.eval()
+    model = PlaceRecognizer.from_run(run).model  # the last checkpoint, in eval mode
     batch = loader.batch_for(model, tokens, training=True)
     with torch.no_grad():
         out = model(batch)
@@ -47,7 +42,7 @@ def measure(run: Path, loader, tokens: list[str]) -> dict:
         lidar_tokens = model.ot_lidar(pool_columns(lidar, model.cfg.column_pool))
     target = batch["sparse_depth"]
     hit = target > 0
-    return {"run": str(run), "warmup_steps": meta["train"].get("warmup_steps", 0),
+    return {"run": str(run), "warmup_steps": run_info(run)["train"].get("warmup_steps", 0),
             "depth_abs_rel": float(((out["depth"] - target).abs() / target)[hit].median()),
             "camera_token_spread": token_spread(camera_tokens), "lidar_token_spread": token_spread(lidar_tokens)}
 
