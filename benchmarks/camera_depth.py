@@ -21,6 +21,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, save  # noqa: E402
+from learning import cache_dir  # noqa: E402
 
 
 def token_spread(tokens: torch.Tensor) -> float:
@@ -28,12 +29,14 @@ def token_spread(tokens: torch.Tensor) -> float:
     return float(torch.nn.functional.normalize(tokens, dim=-1).std(0).mean())
 
 
-def measure(run: Path, loader, tokens: list[str]) -> dict:
+def measure(run: Path, reader, work: Path, tokens: list[str]) -> dict:
+    from einet.data import FrameLoader
     from einet.models.layers.overlap import pool_columns
     from einet.online import PlaceRecognizer
     from einet.train.loop import run_info
 
     model = PlaceRecognizer.from_run(run).model  # the last checkpoint, in eval mode
+    loader = FrameLoader(reader, cache_dir(work, (model.cfg.image_height, model.cfg.image_width)))
     batch = loader.batch_for(model, tokens, training=True)
     with torch.no_grad():
         out = model(batch)
@@ -49,7 +52,6 @@ def measure(run: Path, loader, tokens: list[str]) -> dict:
 
 def main(argv=None) -> dict:
     from einet.benchmark.files import load_set
-    from einet.data import FrameLoader
     from einet.nuscenes import NuScenesReader
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -57,10 +59,10 @@ def main(argv=None) -> dict:
     parser.add_argument("--work", type=Path, default=Path("data/learning"), help="the learning benchmark's folder")
     parser.add_argument("--frames", type=int, default=32, help="validation queries measured")
     args = parser.parse_args(argv)
-    loader = FrameLoader(NuScenesReader(args.work / "world", "v1.0-trainval"), args.work / "cache")
+    reader = NuScenesReader(args.work / "world", "v1.0-trainval")
     val = load_set(args.work / "split", "boston-seaport", "val").tokens
     tokens = [val[i] for i in np.random.default_rng(0).choice(len(val), args.frames, replace=False)]
-    results = [measure(run, loader, tokens) for run in args.runs]
+    results = [measure(run, reader, args.work, tokens) for run in args.runs]
     print_table(f"EINet's camera branch after training, {args.frames} validation queries",
                 ["run", "warm-up steps", "depth abs rel", "camera token spread", "LiDAR token spread"],
                 [[r["run"], r["warmup_steps"], f"{r['depth_abs_rel']:.3f}", f"{r['camera_token_spread']:.4f}",

@@ -36,14 +36,15 @@ VERSION = "v1.0-trainval"
 LOCATION = "boston-seaport"
 NS = (1, 5, 10, 20)
 # One schedule per model, sized from benchmarks/train_step.py and the cost of a validation pass (the 1,626
-# database frames and 360 validation queries described anew: about 1 minute for EINet's CPU preset here, 12 s
-# for OT), so that 3 seeds of every model fit the machine: OT's steps are cheap, the fusion models' cost more.
+# database frames and 360 validation queries described anew), so that 3 seeds of every model fit the machine
+# and each curve levels off: OT's steps are cheap, the fusion models' cost more. The last epoch or two run at
+# half the learning rate (x0.5 every 2 epochs).
 SCHEDULES = {
-    "ot": dict(preset="tiny", epochs=3, steps_per_epoch=400, lr=1e-4, lr_step=2),
-    "lcpr": dict(preset="cpu", epochs=2, steps_per_epoch=200, lr=1e-4, lr_step=2),
-    "einet": dict(preset="cpu", epochs=2, steps_per_epoch=160, lr=1e-4, lr_step=2),
-    "einet_rl": dict(preset="cpu", epochs=2, steps_per_epoch=160, lr=1e-4, lr_step=2),
-    "einet_rc": dict(preset="cpu", epochs=2, steps_per_epoch=160, lr=1e-4, lr_step=2),
+    "ot": dict(preset="tiny", epochs=4, steps_per_epoch=400, lr=1e-4, lr_step=2),
+    "lcpr": dict(preset="cpu", epochs=3, steps_per_epoch=200, lr=1e-4, lr_step=2),
+    "einet": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
+    "einet_rl": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
+    "einet_rc": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
 }
 # Variants of a model for the design questions measured on this benchmark: (model, config overrides, schedule
 # changes). The pseudo-depth image's treatment of camera points outside the LiDAR's field of view, the losses'
@@ -55,27 +56,41 @@ VARIANTS = {
     "einet_wide": ("einet", {"pseudo_fov_deg": (25.0, -30.0)}, {}),
     "einet_sum": ("einet", {"depth_reduction": "sum", "reprojection_reduction": "sum"}, {}),
     "einet_warmup": ("einet", {}, {"warmup_steps": 400}),
+    # The CPU preset before its images went down to 64 x 32, with its schedule then (320 steps).
+    "einet_96x64": ("einet", {"image_height": 64, "image_width": 96, "cvt_grid": (2, 3)}, {"epochs": 2}),
 }
 FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
-CACHE_SIZE = (64, 96)  # EINet's CPU preset's working resolution (the others resize images at load)
+CACHE_SIZE = (32, 64)  # (height, width): EINet's CPU preset's working resolution (the others resize at load)
 
 
-def layout(work: Path) -> tuple[Path, Path, Path]:
+def cache_dir(work: Path, size: tuple[int, int] = CACHE_SIZE) -> Path:
+    """The cache folder for one working resolution (height, width): a cache holds one setting only."""
+    return work / f"cache-{size[1]}x{size[0]}"
+
+
+def cache_size_of(name: str) -> tuple[int, int]:
+    """The working resolution a row's cache must have: a variant's own image size, else the benchmark's."""
+    overrides = model_of(name)[1]
+    return overrides.get("image_height", CACHE_SIZE[0]), overrides.get("image_width", CACHE_SIZE[1])
+
+
+def layout(work: Path, size: tuple[int, int] = CACHE_SIZE) -> tuple[Path, Path, Path]:
     """The world, split and cache folders inside --work."""
-    return work / "world", work / "split", work / "cache"
+    return work / "world", work / "split", cache_dir(work, size)
 
 
-def prepare(work: Path, workers: int) -> None:
+def prepare(work: Path, workers: int, sizes: set[tuple[int, int]] = frozenset({CACHE_SIZE})) -> None:
     from einet.benchmark import SplitConfig, build
     from einet.preprocess.cache import CacheConfig
     from einet.preprocess.run import preprocess
     from einet.synth import generate
 
-    world, split, cache = layout(work)
+    world, split, _ = layout(work)
     generate(world, "medium", seed=0, workers=workers, progress=True)
     if not (split / "manifest.json").is_file():
         build(world, VERSION, SplitConfig(protocol="strict", locations=(LOCATION,)), split)
-    preprocess(world, VERSION, split, cache, CacheConfig(*CACHE_SIZE), workers=workers, progress=True)
+    for size in sorted(sizes):
+        preprocess(world, VERSION, split, cache_dir(work, size), CacheConfig(*size), workers=workers, progress=True)
 
 
 def model_of(name: str) -> tuple[str, dict]:
@@ -144,7 +159,7 @@ def final_scores(world: Path, split: Path, run: Path) -> dict:
 def one_run(work: Path, name: str, seed: int, progress: bool = True) -> dict:
     """Train and score one (model, seed): its curve, its test result, its minutes."""
     started = time.perf_counter()
-    world, split, cache = layout(work)
+    world, split, cache = layout(work, cache_size_of(name))
     run = work / "runs" / name / f"seed{seed}"
     train_run(world, split, cache, run, name, seed, progress)
     scores = final_scores(world, split, run)
@@ -253,13 +268,13 @@ def main(argv=None) -> dict:
                                                   "instead of the main results and docs/learning.png")
     args = parser.parse_args(argv)
     started = time.perf_counter()
-    prepare(args.work, args.workers)
-    prepared = time.perf_counter() - started
     seeds = [int(s) for s in args.seeds.split(",")]
     models = args.models.split(",")
     unknown = [m for m in models if model_of(m)[0] not in SCHEDULES]
     if unknown:
         parser.error(f"unknown model or variant {unknown}; choose among {', '.join([*SCHEDULES, *VARIANTS])}")
+    prepare(args.work, args.workers, {CACHE_SIZE, *map(cache_size_of, models)})  # the floor reads CACHE_SIZE
+    prepared = time.perf_counter() - started
     runs = [(model, seed) for model in models for seed in seeds]
     done, floor = run_all(args.work, runs, args.jobs)
     curves = {model: [{k: done[model, s][k] for k in ("seed", "steps", "val_ar1")} for s in seeds]

@@ -21,6 +21,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, save  # noqa: E402
+from learning import cache_dir  # noqa: E402
 
 TERMS = ("depth", "triplet", "reprojection")
 
@@ -52,7 +53,7 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     split_cfg = load_manifest(args.work / "split")["config"]
     positives, negatives = split_cfg["n_positives"], split_cfg["n_negatives"]
-    loader = FrameLoader(NuScenesReader(args.work / "world", "v1.0-trainval"), args.work / "cache")
+    loader = FrameLoader(NuScenesReader(args.work / "world", "v1.0-trainval"), cache_dir(args.work))
     tuples = training_tuples(args.work / "split")
     picks = np.random.default_rng(0).choice(len(tuples), args.tuples, replace=False)
     rows, results = [], {}

@@ -13,6 +13,7 @@ from einet.nuscenes import NuScenesReader
 
 ITEMS = ("no-lidar", "no-cameras", "no-camera:CAM_FRONT", "dark:0.2", "noise:0.1")
 FUSION = {"einet": "cpu", "lcpr": "tiny", "adafusion": "tiny", "handcrafted_fusion": None}
+CACHE_SIZE = {"einet": dict(image_height=64, image_width=96, cvt_grid=(2, 3))}  # the tiny world's cache
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=() if n in ("einet", "handcrafted_fusion") else
@@ -20,7 +21,8 @@ FUSION = {"einet": "cpu", "lcpr": "tiny", "adafusion": "tiny", "handcrafted_fusi
 def test_fusion_models_describe_degraded_frames(name, tiny_train_inputs):
     world, _, cache = tiny_train_inputs
     torch.manual_seed(0)
-    model = (create_model(name, preset=FUSION[name]) if FUSION[name] else create_model(name)).eval()
+    model = (create_model(name, preset=FUSION[name], **CACHE_SIZE.get(name, {})) if FUSION[name]
+             else create_model(name)).eval()
     reader = NuScenesReader(world, "v1.0-trainval")
     loader = FrameLoader(reader, cache)
     batch = loader.batch_for(model, [f.sample_token for f in reader.frames()[:2]])

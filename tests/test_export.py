@@ -16,7 +16,9 @@ FAST = ("einet", "ot")  # the others (slow): export takes 10-40 s each on this m
 def _model(name):
     if model_class(name).training_free():
         return create_model(name)
-    return create_model(name, preset="cpu" if name.startswith("einet") else "tiny")  # cpu: the cache's 96 x 64
+    if name.startswith("einet"):  # the cpu preset at the cache's 96 x 64
+        return create_model(name, preset="cpu", image_height=64, image_width=96, cvt_grid=(2, 3))
+    return create_model(name, preset="tiny")
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=() if n in FAST else pytest.mark.slow)

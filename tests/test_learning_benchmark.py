@@ -1,5 +1,7 @@
 """The learning benchmark's verdicts on its targets (the training itself is too long for the suite)."""
 
+from pathlib import Path
+
 from .conftest import import_benchmark
 
 
@@ -20,3 +22,14 @@ def test_targets_compare_only_models_that_were_trained():
     assert targets["EINet above LCPR and OT"] is True
     assert targets["ablation order (EINet > EINet-rC > EINet-rL)"] == "einet > einet_rc > einet_rl"
     assert targets["EINet at or above the training-free fusion"] is True
+
+
+def test_each_row_gets_a_cache_at_its_models_working_resolution():
+    from einet.models import create_model
+
+    learning = import_benchmark("learning")
+    height, width = learning.CACHE_SIZE
+    assert create_model("einet", preset="cpu").image_size == (width, height)  # the benchmark's cache fits EINet
+    assert learning.cache_size_of("einet") == learning.cache_size_of("ot") == learning.CACHE_SIZE
+    assert learning.cache_size_of("einet_96x64") == (64, 96)
+    assert learning.cache_dir(Path("w"), (64, 96)).name == "cache-96x64"
