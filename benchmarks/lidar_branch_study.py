@@ -125,7 +125,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--dataroot", default=str(DEMO / "world"))
     parser.add_argument("--version", default="v1.0-trainval")
     parser.add_argument("--split", default=str(DEMO / "report/splits/supervised-strict-bs"))
-    parser.add_argument("--cache", default=str(DEMO / "report/cache"))
+    parser.add_argument("--cache", default=str(DEMO / "report/cache-64x32"))  # the demo EINet's resolution
     parser.add_argument("--location", default="boston-seaport")
     parser.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated: {', '.join(VARIANTS)}")
     parser.add_argument("--epochs", type=int, default=6)

@@ -12,6 +12,7 @@ from einet.errors import EINetError
 from einet.experiments import ExperimentConfig, run_experiments
 from einet.experiments.demo import DEMO, DEMO_WORLD, run_demo
 from einet.train.config import TrainConfig
+from einet.train.loop import run_info
 
 ONE_STEP = dict(preset="tiny", train=TrainConfig(epochs=1, steps_per_epoch=1, lr=1e-4, validate=False))
 
@@ -75,6 +76,14 @@ def test_every_table_is_written(tiny_world, tmp_path, monkeypatch):
         ExperimentConfig(budgets={"ot": {"epoch": 2}})
 
 
+def test_a_model_may_train_at_its_own_preset():
+    cfg = ExperimentConfig(preset="tiny", presets={"einet": "cpu"}, table1=("ot", "einet"), tables=("I",))
+    assert cfg.train_config("einet").preset == "cpu" and cfg.train_config("ot").preset == "tiny"
+    assert cfg.preset_note() == "preset tiny (einet cpu)"
+    with pytest.raises(EINetError, match=r"presets for model\(s\) \['cvtnet'\] that no table trains"):
+        ExperimentConfig(presets={"cvtnet": "cpu"}, table1=("ot",))
+
+
 @pytest.mark.slow
 def test_paper_method_lists(tiny_world, tmp_path):
     cfg = ExperimentConfig(**ONE_STEP, tables=("I", "fig3", "II"))
@@ -92,6 +101,9 @@ def test_demo_pipeline_and_its_reuse(tmp_path, capsys):
     rows = [line.split(",")[0] for line in (tmp_path / "demo" / "report" / "table1.csv").read_text().splitlines()]
     assert rows[1:5] == ["ot", "lcpr", "einet", "einet (untrained)"]
     assert {"scan_context_lidar", "colour_layout_camera", "handcrafted_fusion"} <= set(rows)
+    runs = tmp_path / "demo" / "report" / "runs" / "supervised"
+    assert {m: run_info(runs / m)["train"]["preset"] for m in ("ot", "lcpr", "einet")} == {
+        "ot": "tiny", "lcpr": "cpu", "einet": "cpu"}  # the fusion models at the learning benchmark's presets
     second = run_demo(tmp_path / "demo", workers=2, progress=False, cfg=cfg, world_preset="tiny")
     assert second["results"]["I"]["einet"]["locations"] == first["results"]["I"]["einet"]["locations"]
 

@@ -8,10 +8,10 @@ import time
 def register(sub) -> None:
     p = sub.add_parser("demo", help="the whole pipeline on the synthetic `small` world (about 20 min on a CPU)",
                        description="Generate boston-seaport of the `small` synthetic world, build NUSC-PR, "
-                                   "preprocess, train OverlapTransformer, LCPR and EINet (tiny presets) for a fixed "
-                                   "budget, evaluate, and print a Table I-style table with EINet untrained and the "
-                                   "training-free descriptors as a floor. A second run reuses everything it already "
-                                   "made.")
+                                   "preprocess, train OverlapTransformer (tiny preset), LCPR and EINet (CPU "
+                                   "presets) for a fixed budget, evaluate, and print a Table I-style table with "
+                                   "EINet untrained and the training-free descriptors as a floor. A second run "
+                                   "reuses everything it already made.")
     p.add_argument("--out", default="data/demo", help="working folder (default: data/demo)")
     p.add_argument("--workers", type=int, default=2, help="processes for world generation and preprocessing")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

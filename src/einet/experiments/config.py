@@ -15,6 +15,9 @@ PER_RUN = ("model", "preset", "locations")
 @dataclass(frozen=True)
 class ExperimentConfig:
     preset: str = "paper"
+    # model -> preset, for models that train at another preset than `preset` (the demo's fusion models at
+    # their CPU presets)
+    presets: dict = field(default_factory=dict)
     protocol: str = "paper"
     train_location: str = "boston-seaport"
     table1: tuple[str, ...] = ("netvlad", "mrnetvlad", "ot", "cvtnet", "adafusion", "lcpr", "einet")
@@ -39,9 +42,11 @@ class ExperimentConfig:
         bad = sorted(set(self.tables) - set(TABLES))
         if bad:
             raise EINetError(f"experiments: unknown table(s) {bad}; choose from {TABLES}")
-        unknown = sorted({m for m in self.budgets} - {*self.table1, *self.fig3, *self.table2, *self.table3})
-        if unknown:
-            raise EINetError(f"experiments: budgets for model(s) {unknown} that no table trains")
+        listed = {*self.table1, *self.fig3, *self.table2, *self.table3, *self.untrained}
+        for what, per_model in (("budgets", self.budgets), ("presets", self.presets)):
+            unknown = sorted(set(per_model) - listed)
+            if unknown:
+                raise EINetError(f"experiments: {what} for model(s) {unknown} that no table trains")
         known = [f.name for f in fields(TrainConfig) if f.name not in PER_RUN]
         keys = sorted({k for b in self.budgets.values() for k in b} - set(known))
         if keys:
@@ -65,9 +70,17 @@ class ExperimentConfig:
         if unknown:
             raise EINetError(f"experiments: --set key(s) {unknown} are in no trained model's config")
 
+    def preset_of(self, model: str) -> str:
+        return self.presets.get(model, self.preset)
+
+    def preset_note(self) -> str:
+        """'preset P' and the models at another one, for the tables' notes."""
+        others = ", ".join(f"{m} {p}" for m, p in self.presets.items())
+        return f"preset {self.preset}" + (f" ({others})" if others else "")
+
     def train_config(self, model: str) -> TrainConfig:
         """The training settings of `model`'s run."""
-        return replace(self.train, model=model, preset=self.preset, locations=(self.train_location,),
+        return replace(self.train, model=model, preset=self.preset_of(model), locations=(self.train_location,),
                        **self.budgets.get(model, {}))
 
     def trained_models(self) -> list[str]:

@@ -40,7 +40,7 @@ def _setting(cfg: ExperimentConfig, scheme: str) -> str:
     init = {None: f"each preset's ({'ImageNet' if cfg.preset == 'paper' else 'random'} image encoders)",
             "imagenet": "ImageNet image encoders", "none": "random"}.get(cfg.pretrained, f"from {cfg.pretrained}")
     sets = "; config " + ", ".join(f"{k}={v}" for k, v in cfg.overrides.items()) if cfg.overrides else ""
-    return (f"NUSC-PR {scheme}, {cfg.protocol} protocol, trained on {cfg.train_location}; preset {cfg.preset}; "
+    return (f"NUSC-PR {scheme}, {cfg.protocol} protocol, trained on {cfg.train_location}; {cfg.preset_note()}; "
             f"initialisation {init}; {budget}{extra}{sets}; seed {t.seed}")
 
 
@@ -78,7 +78,7 @@ def figure3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, 
         trained = trained_run(ws, cfg, model, "self-supervised", ws.self_supervised, progress)
         results[model] = run_scores(ws, trained, ws.self_supervised, ns, [loc])
         curves[model] = [recall(results[model], loc, n) for n in ns]
-    title = f"Fig. 3: self-supervised, {loc}, {cfg.protocol} protocol, preset {cfg.preset}"
+    title = f"Fig. 3: self-supervised, {loc}, {cfg.protocol} protocol, {cfg.preset_note()}"
     curve_figure(curves, title, ws.root / "fig3.png")
     rows = [[m] + [cell(v) for v in c] for m, c in curves.items()]
     md = write_table(ws.root, "fig3", "Fig. 3: AR@x of the fusion methods, self-supervised (%)",
@@ -122,11 +122,12 @@ def table3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
 
 def table4(ws: Workspace, cfg: ExperimentConfig) -> tuple[str, dict]:
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    model = create_model("einet", preset=cfg.preset, **random_init("einet")).eval().to(device)  # timing only
+    preset = cfg.preset_of("einet")
+    model = create_model("einet", preset=preset, **random_init("einet")).eval().to(device)  # timing only
     times = module_times(model, to_device(example_batch(model), device), repeat=3)
     rows = [[name, f"{ms:.1f}", f"{PAPER_MS[name]:.2f}"] for name, ms in times.items()]
     where = torch.cuda.get_device_name(device) if device.type == "cuda" else (platform.processor() or "CPU")
-    notes = [f"preset {cfg.preset}, batch 1, fp32, median of 3 runs after a warm-up, {where}, "
+    notes = [f"preset {preset}, batch 1, fp32, median of 3 runs after a warm-up, {where}, "
              f"{torch.get_num_threads()} torch threads", "paper: one NVIDIA A100"]
     md = write_table(ws.root, "table4", "Table IV: EINet runtime per module (ms per frame)",
                      ["Module", f"ours ({device.type})", "paper (A100)"], rows, notes)
@@ -138,9 +139,9 @@ def run_experiments(dataroot: str | Path, version: str, out: str | Path, cfg: Ex
     started = time.perf_counter()
     cfg.check_overrides()
     for model in cfg.trained_models():  # before any split or cache is written
-        check_preset(model, cfg.preset)
+        check_preset(model, cfg.preset_of(model))
         if model_class(model).pretrainable:  # its ImageNet weights (or file) must be there: build it once
-            create_model(model, preset=cfg.preset, **cfg.model_overrides(model))
+            create_model(model, preset=cfg.preset_of(model), **cfg.model_overrides(model))
     ws = prepare(dataroot, version, out, cfg, progress)
     sections, results = [], {}
     steps = {"I": lambda: table1(ws, cfg, progress), "fig3": lambda: figure3(ws, cfg, progress),

@@ -92,7 +92,7 @@ def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, 
         return old
     torch.manual_seed(cfg.train.seed)
     net = (create_model(model) if model_class(model).training_free() else
-           create_model(model, preset=cfg.preset, **cfg.model_overrides(model)))
+           create_model(model, preset=cfg.preset_of(model), **cfg.model_overrides(model)))
     loader = FrameLoader(NuScenesReader(ws.dataroot, ws.version), ws.cache)
     if untrained:
         loader.check_model(net, model)

@@ -3,7 +3,7 @@
     REPORT/splits/supervised-<protocol>-<locations>   every location of the dataroot (Tables I-III; only
                                                       the training location when Table III is not asked for)
     REPORT/splits/self-supervised-<protocol>-<loc>    the training location (Fig. 3)
-    REPORT/cache                               frames of both, at the EINet preset's working resolution
+    REPORT/cache-<W>x<H>                       frames of both, at EINet's working resolution (its preset's)
 A second run finds them and reuses them (a split is rebuilt only when its settings or the data changed;
 the cache only adds frames it lacks).
 """
@@ -68,9 +68,9 @@ def prepare(dataroot: str | Path, version: str, root: str | Path, cfg: Experimen
         ss_cfg = SplitConfig(scheme="self-supervised", protocol=cfg.protocol, locations=(cfg.train_location,))
         name = f"self-supervised-{cfg.protocol}-{LOCATION_ABBR[cfg.train_location]}"
         self_supervised = _split(reader, dataroot, version, ss_cfg, splits / name)
-    einet = einet_config(cfg.preset)
+    einet = einet_config(cfg.preset_of("einet"))
     cache_cfg = CacheConfig(image_height=einet.image_height, image_width=einet.image_width)
-    cache = root / "cache"
+    cache = root / f"cache-{einet.image_width}x{einet.image_height}"  # a cache holds one resolution only
     for split in (supervised, self_supervised):
         if split is not None:
             preprocess(dataroot, version, split, cache, cache_cfg, workers=cfg.workers, progress=progress)
