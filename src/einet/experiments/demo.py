@@ -3,7 +3,8 @@
 Generates the world's boston-seaport, the only location Table I uses (reused when it exists), builds
 NUSC-PR, preprocesses, trains OverlapTransformer (tiny preset), LCPR and EINet (CPU presets, as the learning
 benchmark trains them) for a fixed budget, scores them with EINet's untrained initialisation and the
-training-free descriptors as a floor, and prints a Table I-style table. A second run reuses the world, the splits, the cache and the finished runs.
+training-free descriptors as a floor, and prints a Table I-style table. A second run reuses the world, the
+splits, the cache and the finished runs.
 """
 
 from __future__ import annotations
