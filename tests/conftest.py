@@ -66,9 +66,11 @@ def tables_world(tmp_path_factory):
     return root
 
 
+# EINet's image size for the training caches the tests make (96 x 64; the cpu preset reads 64 x 32).
+AT_TEST_CACHE = dict(image_height=64, image_width=96, cvt_grid=(2, 3))
 # Tiny EINet at 96 x 64 so that tests can train it for tens of steps on a CPU.
-SMALLER_EINET = dict(image_height=64, image_width=96, cvt_grid=(2, 3), column_pool=8, pseudo_range_height=32,
-                     encoder="resnet10_half", decoder_channels=(4, 8, 16, 32, 64))  # the cpu preset's encoder
+SMALLER_EINET = dict(**AT_TEST_CACHE, column_pool=8, pseudo_range_height=32, encoder="resnet10_half",
+                     decoder_channels=(4, 8, 16, 32, 64))  # the cpu preset's encoder
 
 
 @pytest.fixture(scope="session")

@@ -11,9 +11,11 @@ from einet.evaluate.run import evaluate_model
 from einet.models import create_model
 from einet.nuscenes import NuScenesReader
 
+from .conftest import AT_TEST_CACHE
+
 ITEMS = ("no-lidar", "no-cameras", "no-camera:CAM_FRONT", "dark:0.2", "noise:0.1")
 FUSION = {"einet": "cpu", "lcpr": "tiny", "adafusion": "tiny", "handcrafted_fusion": None}
-CACHE_SIZE = {"einet": dict(image_height=64, image_width=96, cvt_grid=(2, 3))}  # the tiny world's cache
+CACHE_SIZE = {"einet": AT_TEST_CACHE}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=() if n in ("einet", "handcrafted_fusion") else

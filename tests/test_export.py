@@ -10,14 +10,16 @@ from einet.models import create_model, list_models, model_class
 from einet.nuscenes import NuScenesReader
 from einet.online.export import export_onnx, onnx_descriptor, why_not_exportable
 
+from .conftest import AT_TEST_CACHE
+
 FAST = ("einet", "ot")  # the others (slow): export takes 10-40 s each on this machine
 
 
 def _model(name):
     if model_class(name).training_free():
         return create_model(name)
-    if name.startswith("einet"):  # the cpu preset at the cache's 96 x 64
-        return create_model(name, preset="cpu", image_height=64, image_width=96, cvt_grid=(2, 3))
+    if name.startswith("einet"):  # the cpu preset at the test cache's 96 x 64
+        return create_model(name, preset="cpu", **AT_TEST_CACHE)
     return create_model(name, preset="tiny")
 
 
