@@ -58,6 +58,9 @@ VARIANTS = {
     "einet_warmup": ("einet", {}, {"warmup_steps": 400}),
     # The CPU preset before its images went down to 64 x 32, with its schedule then (320 steps).
     "einet_96x64": ("einet", {"image_height": 64, "image_width": 96, "cvt_grid": (2, 3)}, {"epochs": 2}),
+    # The fusion models on OT's schedule (1,600 steps): how they rank, and the ablations' order, when each gets
+    # as many tuples as OT (`--models ot,lcpr_long,einet_long,einet_rl_long,einet_rc_long --tag steps`).
+    **{f"{m}_long": (m, {}, {"epochs": 4, "steps_per_epoch": 400}) for m in ("lcpr", "einet", "einet_rl", "einet_rc")},
 }
 FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
 CACHE_SIZE = (32, 64)  # (height, width): EINet's CPU preset's working resolution (the others resize at load)
@@ -218,16 +221,25 @@ def curve_figure(curves: dict, floor_val: dict, out: Path) -> None:
     save_figure(fig, out, dpi=100)
 
 
+def compared_rows(table: list[dict]) -> dict[str, dict]:
+    """The row the targets compare for each model: its `_long` variant where the table has one (the steps
+    comparison, every model on OT's schedule), else its own."""
+    rows = {e["model"]: e for e in table}
+    picked = {m: rows.get(f"{m}_long", rows.get(m)) for m in ("ot", "lcpr", "einet", "einet_rl", "einet_rc")}
+    return {m: e for m, e in picked.items() if e is not None}
+
+
 def check_targets(table: list[dict], fusion: float) -> tuple[dict, dict]:
     """The issue's targets on the table's test AR@1 (seed spread = max - min); "not measured" where a model
     they compare is not in the table."""
-    mean1 = {e["model"]: float(np.mean(e["ar@1"])) for e in table}
     spread = {e["model"]: float(np.max(e["ar@1"]) - np.min(e["ar@1"])) for e in table}
+    rows = compared_rows(table)
+    mean1 = {m: float(np.mean(e["ar@1"])) for m, e in rows.items()}
     targets = {
         "seed spread of AR@1 <= 3 points": {m: s <= 3 for m, s in spread.items()},
         "EINet above LCPR and OT": (mean1["einet"] > max(mean1["lcpr"], mean1["ot"])
                                     if {"einet", "lcpr", "ot"} <= set(mean1) else "not measured"),
-        "ablation order (EINet > EINet-rC > EINet-rL)": " > ".join(sorted(
+        "ablation order (EINet > EINet-rC > EINet-rL)": " > ".join(rows[m]["model"] for m in sorted(
             (m for m in ("einet", "einet_rc", "einet_rl") if m in mean1), key=lambda m: -mean1[m])),
         "EINet at or above the training-free fusion": mean1["einet"] >= fusion if "einet" in mean1 else "not measured",
     }

@@ -24,6 +24,17 @@ def test_targets_compare_only_models_that_were_trained():
     assert targets["EINet at or above the training-free fusion"] is True
 
 
+def test_the_steps_comparison_compares_the_models_on_ots_schedule():
+    learning = import_benchmark("learning")
+    assert learning.schedule_of("einet_long")["epochs"] * learning.schedule_of("einet_long")["steps_per_epoch"] == (
+        learning.SCHEDULES["ot"]["epochs"] * learning.SCHEDULES["ot"]["steps_per_epoch"])
+    table = [row("ot", [40, 41, 42]), row("lcpr_long", [43, 43, 43]), row("einet", [45, 44, 46]),
+             row("einet_long", [42, 42, 42]), row("einet_rl_long", [30, 30, 30])]
+    _, targets = learning.check_targets(table, 80.0)
+    assert targets["EINet above LCPR and OT"] is False  # einet_long's 42 against lcpr_long's 43, not einet's 45
+    assert targets["ablation order (EINet > EINet-rC > EINet-rL)"] == "einet_long > einet_rl_long"
+
+
 def test_each_row_gets_a_cache_at_its_models_working_resolution():
     from einet.models import create_model
 
