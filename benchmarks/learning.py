@@ -46,6 +46,7 @@ SCHEDULES = {
     "einet_rl": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
     "einet_rc": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
 }
+OT_STEPS = {k: SCHEDULES["ot"][k] for k in ("epochs", "steps_per_epoch")}
 # Variants of a model for the design questions measured on this benchmark: (model, config overrides, schedule
 # changes). The pseudo-depth image's treatment of camera points outside the LiDAR's field of view, the losses'
 # reduction, the range-image columns each branch reads (264 as OT's tiny preset, not 132), and EINet's warm-up
@@ -60,7 +61,7 @@ VARIANTS = {
     "einet_96x64": ("einet", {"image_height": 64, "image_width": 96, "cvt_grid": (2, 3)}, {"epochs": 2}),
     # The fusion models on OT's schedule (1,600 steps): how they rank, and the ablations' order, when each gets
     # as many tuples as OT (`--models ot,lcpr_long,einet_long,einet_rl_long,einet_rc_long --tag steps`).
-    **{f"{m}_long": (m, {}, {"epochs": 4, "steps_per_epoch": 400}) for m in ("lcpr", "einet", "einet_rl", "einet_rc")},
+    **{f"{m}_long": (m, {}, OT_STEPS) for m in ("lcpr", "einet", "einet_rl", "einet_rc")},
 }
 FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
 CACHE_SIZE = (32, 64)  # (height, width): EINet's CPU preset's working resolution (the others resize at load)
