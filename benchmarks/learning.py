@@ -68,8 +68,10 @@ CACHE_SIZE = (32, 64)  # (height, width): EINet's CPU preset's working resolutio
 
 
 def cache_dir(work: Path, size: tuple[int, int] = CACHE_SIZE) -> Path:
-    """The cache folder for one working resolution (height, width): a cache holds one setting only."""
-    return work / f"cache-{size[1]}x{size[0]}"
+    """The cache folder for one working resolution (height, width)."""
+    from einet.preprocess.cache import CacheConfig
+
+    return work / CacheConfig(*size).folder_name()
 
 
 def cache_size_of(name: str) -> tuple[int, int]:
@@ -226,7 +228,7 @@ def compared_rows(table: list[dict]) -> dict[str, dict]:
     """The row the targets compare for each model: its `_long` variant where the table has one (the steps
     comparison, every model on OT's schedule), else its own."""
     rows = {e["model"]: e for e in table}
-    picked = {m: rows.get(f"{m}_long", rows.get(m)) for m in ("ot", "lcpr", "einet", "einet_rl", "einet_rc")}
+    picked = {m: rows.get(f"{m}_long", rows.get(m)) for m in SCHEDULES}
     return {m: e for m, e in picked.items() if e is not None}
 
 

@@ -70,7 +70,7 @@ def prepare(dataroot: str | Path, version: str, root: str | Path, cfg: Experimen
         self_supervised = _split(reader, dataroot, version, ss_cfg, splits / name)
     einet = einet_config(cfg.preset_of("einet"))
     cache_cfg = CacheConfig(image_height=einet.image_height, image_width=einet.image_width)
-    cache = root / f"cache-{einet.image_width}x{einet.image_height}"  # a cache holds one resolution only
+    cache = root / cache_cfg.folder_name()
     for split in (supervised, self_supervised):
         if split is not None:
             preprocess(dataroot, version, split, cache, cache_cfg, workers=cfg.workers, progress=progress)

@@ -51,6 +51,11 @@ class CacheConfig:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    def folder_name(self) -> str:
+        """`cache-WxH`: the name the demo workspace and the benchmarks give a cache of this resolution (a
+        cache holds one setting only, so caches of several resolutions sit side by side)."""
+        return f"cache-{self.image_width}x{self.image_height}"
+
 
 def scaled_intrinsics(k: np.ndarray, from_size: tuple[int, int], to_size: tuple[int, int]) -> np.ndarray:
     """Intrinsics for an image resized from (W, H) to (W', H') (pixel corners stay on corners)."""
