@@ -62,7 +62,16 @@ VARIANTS = {
     # The fusion models on OT's schedule (1,600 steps): how they rank, and the ablations' order, when each gets
     # as many tuples as OT (`--models ot,lcpr_long,einet_long,einet_rl_long,einet_rc_long --tag steps`).
     **{f"{m}_long": (m, {}, OT_STEPS) for m in ("lcpr", "einet", "einet_rl", "einet_rc")},
+    # EINet's learning rate, a factor of 3 or so either side of the recipe's 1e-4 (`--tag lr`), and the warm-up
+    # stage on OT's schedule, where the camera branch's real depth has 1,600 steps to be used (`--tag warmup-long`).
+    **{f"einet_lr{lr}": ("einet", {}, {"lr": float(lr)}) for lr in ("3e-5", "5e-5", "3e-4", "1e-3")},
+    "einet_long_warmup": ("einet", {}, {**OT_STEPS, "warmup_steps": 400}),
+    # Twice OT's schedule (3,200 steps, x0.5 every 2 epochs): where each curve levels off (`--tag xlong`).
+    **{f"{m}_xlong": (m, {}, {**OT_STEPS, "epochs": 2 * OT_STEPS["epochs"]}) for m in ("ot", "lcpr", "einet")},
 }
+# A row whose schedule starts as another's continues from that row's last checkpoint instead of training the
+# shared epochs again: the epochs' tuple orders and the checkpoints' RNG states make it the same training.
+CONTINUES = {"ot_xlong": "ot", **{f"{m}_xlong": f"{m}_long" for m in ("lcpr", "einet")}}
 FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
 CACHE_SIZE = (32, 64)  # (height, width): EINet's CPU preset's working resolution (the others resize at load)
 
@@ -111,6 +120,27 @@ def schedule_of(name: str) -> dict:
     return {**SCHEDULES[model], **changes}
 
 
+def continue_from(base: Path, run: Path) -> None:
+    """Start `run` as a copy of the finished run `base`: its checkpoints, run.json and log, whose last row (that
+    epoch is validated by final_scores, not in the loop) gets base's validation AR@N from base/eval-val."""
+    import msgspec
+
+    if not (base / "eval-val" / "results.json").is_file():
+        raise SystemExit(f"{run} continues {base}: train and score that run first (--models {base.parent.name})")
+    tmp = run.with_name(run.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(base / "checkpoints", tmp / "checkpoints")
+    shutil.copyfile(base / "run.json", tmp / "run.json")
+    rows = read_log(base)
+    val = msgspec.json.decode((base / "eval-val" / "results.json").read_bytes())
+    rows[-1].update({f"val_ar@{n}": recall(val, n) for n in NS})
+    with open(tmp / "log.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    tmp.rename(run)
+
+
 def train_run(world: Path, split: Path, cache: Path, run: Path, name: str, seed: int, progress: bool = True) -> None:
     """Train (or finish) one run. Every epoch but the last is validated in the loop; the last epoch's
     validation comes from `final_scores`, which describes the database once for validation and test queries."""
@@ -123,6 +153,8 @@ def train_run(world: Path, split: Path, cache: Path, run: Path, name: str, seed:
     cfg = TrainConfig(model=model, seed=seed, validate=True, recipe="paper-common", **schedule_of(name))
     if latest_epoch(run) is None and run.exists():
         shutil.rmtree(run)  # died before its first checkpoint
+    if name in CONTINUES and not run.exists():
+        continue_from(run.parent.parent / CONTINUES[name] / run.name, run)
     for epochs, validate in ((cfg.epochs - 1, True), (cfg.epochs, False)):
         done = latest_epoch(run) or 0
         if epochs > done:
@@ -211,7 +243,8 @@ def curve_figure(curves: dict, floor_val: dict, out: Path) -> None:
     for colour, (model, runs) in zip(colours, curves.items()):
         steps = np.array(runs[0]["steps"])
         values = np.array([r["val_ar1"] for r in runs])
-        ax.plot(steps, values.mean(0), color=colour, marker="o", label=f"{model} (mean of {len(runs)} seeds)")
+        label = f"{model} (mean of {len(runs)} seeds)" if len(runs) > 1 else f"{model} (seed {runs[0]['seed']})"
+        ax.plot(steps, values.mean(0), color=colour, marker="o", label=label)
         ax.fill_between(steps, values.min(0), values.max(0), color=colour, alpha=0.2)
     for style, (name, value) in zip(("--", ":", "-."), floor_val.items()):
         ax.axhline(value, color="grey", linestyle=style, label=f"{name} (training-free)")
@@ -239,7 +272,9 @@ def check_targets(table: list[dict], fusion: float) -> tuple[dict, dict]:
     rows = compared_rows(table)
     mean1 = {m: float(np.mean(e["ar@1"])) for m, e in rows.items()}
     targets = {
-        "seed spread of AR@1 <= 3 points": {m: s <= 3 for m, s in spread.items()},
+        # One seed has no spread to judge: "not measured", not a pass.
+        "seed spread of AR@1 <= 3 points": {e["model"]: spread[e["model"]] <= 3 if len(e["ar@1"]) > 1
+                                            else "not measured (one seed)" for e in table},
         "EINet above LCPR and OT": (mean1["einet"] > max(mean1["lcpr"], mean1["ot"])
                                     if {"einet", "lcpr", "ot"} <= set(mean1) else "not measured"),
         "ablation order (EINet > EINet-rC > EINet-rL)": " > ".join(rows[m]["model"] for m in sorted(
@@ -310,12 +345,14 @@ def main(argv=None) -> dict:
         table.append(entry)
         rows.append([model, sched["preset"], f"{warmup} + {entry['steps']}" if warmup else entry["steps"],
                      f"{entry['train_minutes']:.1f}",
-                     *[f"{ar[n].mean():.1f} ± {ar[n].std(ddof=1) if len(seeds) > 1 else 0:.1f}" for n in NS]])
+                     *[f"{ar[n].mean():.1f} ± {ar[n].std(ddof=1):.1f}" if len(seeds) > 1 else f"{ar[n][0]:.1f}"
+                       for n in NS]])
     for name in FLOOR:
         rows.append([f"{name} (training-free)", "", "", "", *[f"{recall(floor[name]['test'], n):.1f}" for n in NS]])
     header = ["method", "preset", "steps (warm-up + tuples)", "train min", *[f"AR@{n}" for n in NS]]
     queries = floor[FLOOR[0]]["test"]["locations"][LOCATION]
-    title = (f"Learning benchmark: test AR@N (%), mean ± std over seeds {seeds}; {queries['queries']} test queries "
+    over = "mean ± std over seeds" if len(seeds) > 1 else "seed"
+    title = (f"Learning benchmark: test AR@N (%), {over} {seeds}; {queries['queries']} test queries "
              f"of {LOCATION} ({queries['queries_without_ground_truth']} without a database frame within 9 m)")
     print_table(title, header, rows)
 

@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import pytest
+
 from .conftest import import_benchmark
 
 
@@ -16,6 +18,9 @@ def test_targets_compare_only_models_that_were_trained():
     assert targets["seed spread of AR@1 <= 3 points"] == {"einet": True, "einet_sum": False}
     assert targets["EINet above LCPR and OT"] == "not measured"  # a variant comparison: no LCPR, no OT
     assert targets["EINet at or above the training-free fusion"] is False
+    _, targets = learning.check_targets([row("einet", [30]), row("einet_lr3e-4", [23])], 80.0)
+    one_seed = "not measured (one seed)"
+    assert targets["seed spread of AR@1 <= 3 points"] == {"einet": one_seed, "einet_lr3e-4": one_seed}
     table = [row("ot", [40, 41, 42]), row("lcpr", [20, 21, 22]), row("einet", [45, 44, 46]),
              row("einet_rl", [30, 30, 30]), row("einet_rc", [35, 35, 35])]
     _, targets = learning.check_targets(table, 44.0)
@@ -44,3 +49,39 @@ def test_each_row_gets_a_cache_at_its_models_working_resolution():
     assert learning.cache_size_of("einet") == learning.cache_size_of("ot") == learning.CACHE_SIZE
     assert learning.cache_size_of("einet_96x64") == (64, 96)
     assert learning.cache_dir(Path("w"), (64, 96)).name == "cache-96x64"
+
+
+def test_a_continued_row_shares_its_bases_schedule_up_to_the_bases_last_epoch():
+    learning = import_benchmark("learning")
+    for name, base in learning.CONTINUES.items():
+        assert learning.model_of(name) == learning.model_of(base)
+        longer, shorter = learning.schedule_of(name), learning.schedule_of(base)
+        assert longer["epochs"] > shorter["epochs"]
+        assert {**longer, "epochs": 0} == {**shorter, "epochs": 0}
+
+
+def test_continuing_copies_the_bases_training_and_fills_its_last_validation(tmp_path):
+    import json
+
+    learning = import_benchmark("learning")
+    base, run = tmp_path / "einet_long" / "seed0", tmp_path / "einet_xlong" / "seed0"
+    (base / "checkpoints").mkdir(parents=True)
+    (base / "checkpoints" / "epoch_002.json").write_text("{}")
+    (base / "run.json").write_text('{"model": "einet"}')
+    (base / "log.csv").write_text("epoch,loss,lr,seconds,val_ar@1,val_ar@5,val_ar@10,val_ar@20\n"
+                                  "1,1.0,0.0001,10,20,40,50,60\n2,0.8,5e-05,10\n")
+    run.parent.mkdir()
+    with pytest.raises(SystemExit, match="einet_long"):
+        learning.continue_from(base, run)  # a base that was never scored
+    assert not run.exists()
+    (base / "eval-val").mkdir()
+    recall_at = {"1": 30.0, "5": 55.0, "10": 65.0, "20": 75.0}
+    (base / "eval-val" / "results.json").write_text(json.dumps({"locations": {learning.LOCATION: {
+        "recall_at": recall_at}}}))
+    (base / "eval-test").mkdir()  # the base's scores are not the continued run's
+    learning.continue_from(base, run)
+    assert sorted(p.name for p in run.iterdir()) == ["checkpoints", "log.csv", "run.json"]
+    assert (run / "checkpoints" / "epoch_002.json").is_file()
+    rows = learning.read_log(run)
+    assert [r["epoch"] for r in rows] == ["1", "2"]
+    assert [float(rows[1][f"val_ar@{n}"]) for n in learning.NS] == [30.0, 55.0, 65.0, 75.0]
