@@ -258,10 +258,10 @@ def curve_figure(curves: dict, floor_val: dict, out: Path) -> None:
 
 
 def compared_rows(table: list[dict]) -> dict[str, dict]:
-    """The row the targets compare for each model: its `_long` variant where the table has one (the steps
-    comparison, every model on OT's schedule), else its own."""
+    """The row the targets compare for each model: its longest schedule in the table (`_xlong`, twice OT's
+    steps; `_long`, OT's; else its own), so that a steps comparison compares every model on the same steps."""
     rows = {e["model"]: e for e in table}
-    picked = {m: rows.get(f"{m}_long", rows.get(m)) for m in SCHEDULES}
+    picked = {m: next((rows[r] for r in (f"{m}_xlong", f"{m}_long", m) if r in rows), None) for m in SCHEDULES}
     return {m: e for m, e in picked.items() if e is not None}
 
 

@@ -38,6 +38,9 @@ def test_the_steps_comparison_compares_the_models_on_ots_schedule():
     _, targets = learning.check_targets(table, 80.0)
     assert targets["EINet above LCPR and OT"] is False  # einet_long's 42 against lcpr_long's 43, not einet's 45
     assert targets["ablation order (EINet > EINet-rC > EINet-rL)"] == "einet_long > einet_rl_long"
+    table = [row("ot_xlong", [40, 41, 42]), row("lcpr_xlong", [43, 43, 43]), row("einet_xlong", [44, 45, 46])]
+    _, targets = learning.check_targets(table, 80.0)
+    assert targets["EINet above LCPR and OT"] is True  # twice OT's steps: the _xlong rows are compared
 
 
 def test_each_row_gets_a_cache_at_its_models_working_resolution():
