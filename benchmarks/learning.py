@@ -62,7 +62,7 @@ VARIANTS = {
     # The fusion models on OT's schedule (1,600 steps): how they rank, and the ablations' order, when each gets
     # as many tuples as OT (`--models ot,lcpr_long,einet_long,einet_rl_long,einet_rc_long --tag steps`).
     **{f"{m}_long": (m, {}, OT_STEPS) for m in ("lcpr", "einet", "einet_rl", "einet_rc")},
-    # EINet's learning rate, a factor of 3 or so either side of the recipe's 1e-4 (`--tag lr`), and the warm-up
+    # EINet's learning rate from 3e-5 to 1e-3 around the recipe's 1e-4 (`--tag lr`), and the warm-up
     # stage on OT's schedule, where the camera branch's real depth has 1,600 steps to be used (`--tag warmup-long`).
     **{f"einet_lr{lr}": ("einet", {}, {"lr": float(lr)}) for lr in ("3e-5", "5e-5", "3e-4", "1e-3")},
     "einet_long_warmup": ("einet", {}, {**OT_STEPS, "warmup_steps": 400}),
