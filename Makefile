@@ -1,22 +1,39 @@
 # Two entry points for a fresh machine (see README.md):
 #   make demo   set up .venv and run the main job on the synthetic world
 #   make test   set up .venv and run the test suite
-# Setup is idempotent: .venv is only rebuilt when pyproject.toml changes.
+#   make lock   refresh requirements.lock from pyproject.toml's ranges
+# Setup is idempotent: .venv is only rebuilt when pyproject.toml or requirements.lock changes, and then from
+# scratch, with exactly the lock's versions (hash-checked, nothing else resolved), so every machine runs the
+# environment the numbers in the docs were measured in.
 
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+LOCK := requirements.lock
+PIP_TOOLS := pip-tools==7.7.0
 
-.PHONY: setup demo test test-all bench clean
+.PHONY: setup lock demo test test-all bench clean
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[dev]"
+	$(BIN)/pip install --quiet --require-hashes --no-deps -r $(LOCK)
+	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/pip check
 	touch $(STAMP)
+
+# Every extra (dev, qdrant, export), hashes of every file of each pinned release, no index URLs (pip's own
+# configuration says where packages come from). pip-tools runs in a throwaway venv of its own.
+lock:
+	rm -rf .venv-lock
+	$(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/pip install --quiet $(PIP_TOOLS)
+	.venv-lock/bin/pip-compile --quiet --all-extras --generate-hashes --allow-unsafe --strip-extras \
+		--no-emit-index-url --no-emit-find-links --output-file $(LOCK) pyproject.toml
+	rm -rf .venv-lock
 
 # The main job: world, NUSC-PR, cache, training of OT / LCPR / EINet, Table I-style table (data/demo).
 demo: $(STAMP)
@@ -33,4 +50,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
 
 clean:
-	rm -rf $(VENV) data .pytest_cache
+	rm -rf $(VENV) .venv-lock data .pytest_cache
