@@ -30,13 +30,13 @@ def token_spread(tokens: torch.Tensor) -> float:
 
 
 def measure(run: Path, reader, work: Path, tokens: list[str]) -> dict:
-    from einet.data import FrameLoader
+    from einet.data import CachedFrames
     from einet.models.layers.overlap import pool_columns
     from einet.online import PlaceRecognizer
     from einet.train.loop import run_info
 
     model = PlaceRecognizer.from_run(run).model  # the last checkpoint, in eval mode
-    loader = FrameLoader(reader, cache_dir(work, (model.cfg.image_height, model.cfg.image_width)))
+    loader = CachedFrames(reader, cache_dir(work, (model.cfg.image_height, model.cfg.image_width)))
     batch = loader.batch_for(model, tokens, training=True)
     with torch.no_grad():
         out = model(batch)

@@ -79,8 +79,9 @@ CACHE_SIZE = (32, 64)  # (height, width): EINet's CPU preset's working resolutio
 def cache_dir(work: Path, size: tuple[int, int] = CACHE_SIZE) -> Path:
     """The cache folder for one working resolution (height, width)."""
     from einet.preprocess.cache import CacheConfig
+    from einet.spec import ImageSize
 
-    return work / CacheConfig(*size).folder_name()
+    return work / CacheConfig(ImageSize(size[1], size[0])).folder_name()
 
 
 def cache_size_of(name: str) -> tuple[int, int]:
@@ -98,6 +99,7 @@ def prepare(work: Path, workers: int, sizes: set[tuple[int, int]] = frozenset({C
     from einet.benchmark import SplitConfig, build
     from einet.preprocess.cache import CacheConfig
     from einet.preprocess.run import preprocess
+    from einet.spec import ImageSize
     from einet.synth import generate
 
     world, split, _ = layout(work)
@@ -105,7 +107,8 @@ def prepare(work: Path, workers: int, sizes: set[tuple[int, int]] = frozenset({C
     if not (split / "manifest.json").is_file():
         build(world, VERSION, SplitConfig(protocol="strict", locations=(LOCATION,)), split)
     for size in sorted(sizes):
-        preprocess(world, VERSION, split, cache_dir(work, size), CacheConfig(*size), workers=workers, progress=True)
+        cfg = CacheConfig(ImageSize(size[1], size[0]))
+        preprocess(world, VERSION, split, cache_dir(work, size), cfg, workers=workers, progress=True)
 
 
 def model_of(name: str) -> tuple[str, dict]:
@@ -217,13 +220,13 @@ def one_thread() -> None:
 
 def floor_scores(work: Path, name: str) -> dict:
     """Validation and test results of a training-free descriptor (kept in WORK/floor/NAME-{val,test})."""
-    from einet.data import FrameLoader
+    from einet.data import CachedFrames
     from einet.evaluate.run import evaluate_model
     from einet.models import create_model
     from einet.nuscenes import NuScenesReader
 
     world, split, cache = layout(work)
-    loader = FrameLoader(NuScenesReader(world, VERSION), cache)
+    loader = CachedFrames(NuScenesReader(world, VERSION), cache)
     return val_and_test(lambda query_set: work / "floor" / f"{name}-{query_set}",
                         lambda query_set, out, known: evaluate_model(create_model(name), name, loader,
                                                                      split, out, query_set, NS,

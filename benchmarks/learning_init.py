@@ -20,14 +20,14 @@ from learning import NS, SCHEDULES, VERSION, layout, recall  # noqa: E402
 
 
 def init_scores(work: Path, name: str, seed: int) -> dict:
-    from einet.data import FrameLoader
+    from einet.data import CachedFrames
     from einet.evaluate.run import evaluate_model
     from einet.models import create_model
     from einet.nuscenes import NuScenesReader
     from einet.train.loop import initialise
 
     world, split, cache = layout(work)
-    loader = FrameLoader(NuScenesReader(world, VERSION), cache)
+    loader = CachedFrames(NuScenesReader(world, VERSION), cache)
     torch.manual_seed(seed)
     model = create_model(name, preset=SCHEDULES[name]["preset"])
     initialise(model, loader, split, seed)

@@ -43,7 +43,7 @@ def encoder_grad_norms(model, batch: dict, positives: int, negatives: int, seed:
 
 def main(argv=None) -> dict:
     from einet.benchmark.files import load_manifest
-    from einet.data import FrameLoader, training_tuples
+    from einet.data import CachedFrames, training_tuples
     from einet.models import create_model
     from einet.nuscenes import NuScenesReader
 
@@ -53,7 +53,7 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     split_cfg = load_manifest(args.work / "split")["config"]
     positives, negatives = split_cfg["n_positives"], split_cfg["n_negatives"]
-    loader = FrameLoader(NuScenesReader(args.work / "world", "v1.0-trainval"), cache_dir(args.work))
+    loader = CachedFrames(NuScenesReader(args.work / "world", "v1.0-trainval"), cache_dir(args.work))
     tuples = training_tuples(args.work / "split")
     picks = np.random.default_rng(0).choice(len(tuples), args.tuples, replace=False)
     rows, results = [], {}

@@ -2,9 +2,30 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import pytest
+import torch
 
 from einet.synth import generate
+
+# The seeds and torch thread counts on which every test that trains must keep its margin (the slow
+# `..._on_any_seed_and_thread_count` tests): a margin that holds for one seed's or one float order's run
+# only is a tuned number, not a property of the training.
+MARGIN_SEEDS = tuple(range(5))
+MARGIN_THREADS = (1, 2)
+
+
+@contextlib.contextmanager
+def torch_threads(n: int):
+    """Run the block with `n` torch threads (intra-op), then restore the count."""
+    old = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
+
 
 # A small variant of the tiny preset for tests that need many worlds or mutate tables.
 MICRO = dict(logs_per_location=(3,), scenes_per_location=(3,), image_width=64, image_height=36)

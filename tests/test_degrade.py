@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from einet.data import FrameLoader
+from einet.data import CachedFrames
 from einet.errors import EINetError
-from einet.evaluate.degrade import degrade, parse_degradations
+from einet.evaluate.degrade import DegradedFrames, degrade, parse_degradations
 from einet.evaluate.run import evaluate_model
 from einet.models import create_model
 from einet.nuscenes import NuScenesReader
@@ -26,27 +26,27 @@ def test_fusion_models_describe_degraded_frames(name, tiny_train_inputs):
     model = (create_model(name, preset=FUSION[name], **CACHE_SIZE.get(name, {})) if FUSION[name]
              else create_model(name)).eval()
     reader = NuScenesReader(world, "v1.0-trainval")
-    loader = FrameLoader(reader, cache)
-    batch = loader.batch_for(model, [f.sample_token for f in reader.frames()[:2]])
+    loader = CachedFrames(reader, cache)
+    tokens = [f.sample_token for f in reader.frames()[:2]]
     with torch.no_grad():
-        clean = model(batch)["descriptor"]
+        clean = model(loader.batch_for(model, tokens))["descriptor"]
         for item in ITEMS:
-            out = model(degrade(batch, parse_degradations(item), torch.Generator().manual_seed(0)))["descriptor"]
+            out = model(DegradedFrames(loader, parse_degradations(item)).batch_for(model, tokens))["descriptor"]
             assert out.shape == clean.shape and torch.isfinite(out).all(), (name, item)
             assert not torch.allclose(out, clean), (name, item)  # the model saw the change
 
 
 def test_degradations_by_hand_and_bad_items():
-    images = torch.zeros(1, 6, 3, 4, 4)  # ImageNet-normalised zeros: the mean colour
-    batch = {"images": images, "lidar_range": torch.rand(1, 5, 32, 1056) + 1,
-             "points": [torch.ones(10, 4)], "range_bev": torch.rand(1, 10, 32, 1056) + 1}
+    images = torch.zeros(6, 3, 4, 4)  # one frame's ImageNet-normalised zeros: the mean colour
+    batch = {"images": images, "lidar_range": torch.rand(5, 32, 1056) + 1,
+             "points": torch.ones(10, 4), "range_bev": torch.rand(10, 32, 1056) + 1}
     dark = degrade(batch, parse_degradations("dark:0"))["images"]
     assert torch.allclose(dark, degrade(batch, parse_degradations("no-cameras"))["images"])
     one = degrade(batch, parse_degradations("no-camera:CAM_BACK"))["images"]
-    assert torch.equal(one[:, 0], images[:, 0]) and not torch.equal(one[:, 3], images[:, 3])
+    assert torch.equal(one[0], images[0]) and not torch.equal(one[3], images[3])
     gone = degrade(batch, parse_degradations("no-lidar"))
-    assert (gone["lidar_range"] == -1).all() and len(gone["points"][0]) == 0
-    assert (gone["range_bev"][:, :5] == -1).all() and (gone["range_bev"][:, 5:] == 0).all()
+    assert (gone["lidar_range"] == -1).all() and len(gone["points"]) == 0
+    assert (gone["range_bev"][:5] == -1).all() and (gone["range_bev"][5:] == 0).all()
     assert torch.equal(batch["lidar_range"] > 0, torch.ones_like(batch["lidar_range"], dtype=torch.bool))  # a copy
     for bad in ("no-camera:CAM_TOP", "dark:2", "noise:x", "fog"):
         with pytest.raises(EINetError, match="--degrade"):
@@ -56,7 +56,7 @@ def test_degradations_by_hand_and_bad_items():
 @pytest.mark.slow  # describes the whole split twice (about 3 minutes here)
 def test_evaluation_with_a_degraded_query_set(tiny_train_inputs, tmp_path):
     world, split, cache = tiny_train_inputs
-    loader = FrameLoader(NuScenesReader(world, "v1.0-trainval"), cache)
+    loader = CachedFrames(NuScenesReader(world, "v1.0-trainval"), cache)
     model = create_model("handcrafted_fusion")
     clean = evaluate_model(model, "handcrafted_fusion", loader, split, tmp_path / "clean", figure=False)
     blind = evaluate_model(model, "handcrafted_fusion", loader, split, tmp_path / "blind", figure=False,

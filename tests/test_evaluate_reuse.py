@@ -6,7 +6,7 @@ import torch
 import einet.evaluate.run as run_module
 from einet.benchmark.evaluate import load_descriptors
 from einet.benchmark.files import load_set
-from einet.data import FrameLoader
+from einet.data import CachedFrames
 from einet.evaluate.run import evaluate_model
 from einet.models import create_model
 from einet.nuscenes import NuScenesReader
@@ -14,7 +14,7 @@ from einet.nuscenes import NuScenesReader
 
 def test_validation_after_test_describes_only_the_validation_queries(tiny_train_inputs, tmp_path, monkeypatch):
     world, split, cache = tiny_train_inputs
-    loader = FrameLoader(NuScenesReader(world, "v1.0-trainval"), cache)
+    loader = CachedFrames(NuScenesReader(world, "v1.0-trainval"), cache)
     torch.manual_seed(0)
     model = create_model("ot", preset="tiny")
     described = []

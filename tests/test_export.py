@@ -4,7 +4,7 @@ can be exported; the others are refused with the reason."""
 import numpy as np
 import pytest
 
-from einet.data import FrameLoader
+from einet.data import CachedFrames
 from einet.errors import EINetError
 from einet.models import create_model, list_models, model_class
 from einet.nuscenes import NuScenesReader
@@ -32,7 +32,7 @@ def test_onnx_descriptor_matches_torch_on_the_tiny_world(name, tiny_train_inputs
     torch.manual_seed(0)
     model = _model(name).eval()
     reader = NuScenesReader(world, "v1.0-trainval")
-    loader = FrameLoader(reader, cache)
+    loader = CachedFrames(reader, cache)
     if why_not_exportable(model):
         with pytest.raises(EINetError, match="cannot be exported to ONNX: it reads `points`"):
             export_onnx(model, {}, tmp_path / "m.onnx", name)

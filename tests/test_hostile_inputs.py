@@ -25,6 +25,7 @@ from einet.errors import DatasetError, EINetError
 from einet.nuscenes import NuScenesReader
 from einet.preprocess.cache import CacheConfig, frame_path
 from einet.preprocess.run import preprocess
+from einet.spec import ImageSize
 
 VERSION = "v1.0-trainval"
 
@@ -83,16 +84,16 @@ def test_an_interrupted_cache_refuses_other_settings(micro_world, split, tmp_pat
     monkeypatch.setattr(run_module, "frame_record", dies_after_five)
     cache = tmp_path / "cache"
     with pytest.raises(KeyboardInterrupt):
-        preprocess(micro_world, VERSION, split, cache, CacheConfig(64, 96), workers=1, progress=False)
+        preprocess(micro_world, VERSION, split, cache, CacheConfig(ImageSize(96, 64)), workers=1, progress=False)
     monkeypatch.undo()
     assert len(list((cache / "frames").rglob("*.npz"))) == 5
     with pytest.raises(EINetError, match="other settings") as err:
-        preprocess(micro_world, VERSION, split, cache, CacheConfig(32, 64), workers=1, progress=False)
-    assert "'image_height': 64" in str(err.value) and "'image_height': 32" in str(err.value)
+        preprocess(micro_world, VERSION, split, cache, CacheConfig(ImageSize(64, 32)), workers=1, progress=False)
+    assert "[images 96x64, LiDAR range" in str(err.value) and "[images 64x32, LiDAR range" in str(err.value)
     assert len(list((cache / "frames").rglob("*.npz"))) == 5  # nothing of the other settings added
     (cache / "manifest.json").unlink()  # frames of unknown settings
     with pytest.raises(EINetError, match="no manifest.json"):
-        preprocess(micro_world, VERSION, split, cache, CacheConfig(64, 96), workers=1, progress=False)
+        preprocess(micro_world, VERSION, split, cache, CacheConfig(ImageSize(96, 64)), workers=1, progress=False)
 
 
 # 3. Tracebacks where a user made a mistake.
@@ -100,7 +101,7 @@ def test_an_interrupted_cache_refuses_other_settings(micro_world, split, tmp_pat
 @pytest.fixture(scope="module")
 def cache(micro_world, micro_split, tmp_path_factory):
     out = tmp_path_factory.mktemp("cache") / "c"
-    preprocess(micro_world, VERSION, micro_split, out, CacheConfig(64, 96), workers=1, progress=False)
+    preprocess(micro_world, VERSION, micro_split, out, CacheConfig(ImageSize(96, 64)), workers=1, progress=False)
     return out
 
 
@@ -230,7 +231,8 @@ def test_an_empty_scan_is_refused(micro_world, tmp_path):
 def test_option_values_that_cannot_be_right(micro_world, tables_world, split, tmp_path, capsys):
     err = error_of(["preprocess", "--dataroot", micro_world, "--split", split, "--out", tmp_path / "c",
                     "--image-size", "0x0"], capsys)
-    assert "working image size must be positive, got 0x0" in err and not (tmp_path / "c").exists()
+    assert "--image-size must look like 640x352 (width x height, positive), got '0x0'" in err
+    assert not (tmp_path / "c").exists()
     err = error_of(["benchmark", "build", "--dataroot", tables_world, "--out", tmp_path / "s",
                     "--date-threshold", "bs=-5"], capsys)
     assert "date_thresholds" in err and "-5" in err and not (tmp_path / "s").exists()

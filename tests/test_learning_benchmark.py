@@ -4,6 +4,8 @@ from pathlib import Path
 
 import pytest
 
+from einet.spec import ImageSize
+
 from .conftest import import_benchmark
 
 
@@ -48,7 +50,8 @@ def test_each_row_gets_a_cache_at_its_models_working_resolution():
 
     learning = import_benchmark("learning")
     height, width = learning.CACHE_SIZE
-    assert create_model("einet", preset="cpu").image_size == (width, height)  # the benchmark's cache fits EINet
+    # the benchmark's cache fits EINet
+    assert create_model("einet", preset="cpu").input_spec.image == ImageSize(width, height)
     assert learning.cache_size_of("einet") == learning.cache_size_of("ot") == learning.CACHE_SIZE
     assert learning.cache_size_of("einet_96x64") == (64, 96)
     assert learning.cache_dir(Path("w"), (64, 96)).name == "cache-96x64"

@@ -6,7 +6,7 @@ import torch
 
 from einet.benchmark.files import load_manifest, load_set
 from einet.cli import main
-from einet.data import FrameLoader
+from einet.data import CachedFrames
 from einet.errors import EINetError
 from einet.models import create_model
 from einet.nuscenes import NuScenesReader
@@ -20,7 +20,7 @@ LOCATION = "boston-seaport"
 
 def test_mined_negatives_are_beyond_the_negative_distance_and_nearest_in_descriptor_space(tiny_train_inputs):
     world, split, cache = tiny_train_inputs
-    loader = FrameLoader(NuScenesReader(world, "v1.0-trainval"), cache)
+    loader = CachedFrames(NuScenesReader(world, "v1.0-trainval"), cache)
     torch.manual_seed(0)
     model = create_model("ot", preset="tiny")
     db, queries = load_set(split, LOCATION, "database"), load_set(split, LOCATION, "train")
@@ -35,18 +35,19 @@ def test_mined_negatives_are_beyond_the_negative_distance_and_nearest_in_descrip
         far = np.flatnonzero(np.linalg.norm(db.positions[:, :2] - queries.positions[k, :2], axis=1) > radius)
         q = describe(model, loader, [query])[0]
         nearest = far[np.argsort(((cached[far] - q) ** 2).sum(1), kind="stable")[:4]]
-        mined = miner.mine(model, loader, query, np.random.default_rng(k))
+        mined = miner.mine(model, loader.batch_for(model, [query]), query, np.random.default_rng(k))
         assert sorted(mined) == sorted(db.tokens[i] for i in nearest)
     # Drawn among more than it keeps: still far, distinct, and reproducible from the generator's seed.
     loose = NegativeMiner(split, [LOCATION], negatives=4, candidates=20, hardest=8)
     loose.refresh(model, loader)
     query = queries.tokens[0]
-    first = loose.mine(model, loader, query, np.random.default_rng(7))
-    assert first == loose.mine(model, loader, query, np.random.default_rng(7)) and len(set(first)) == 4
+    query_batch = loader.batch_for(model, [query])
+    first = loose.mine(model, query_batch, query, np.random.default_rng(7))
+    assert first == loose.mine(model, query_batch, query, np.random.default_rng(7)) and len(set(first)) == 4
     where = {t: xy for t, xy in zip(db.tokens, db.positions[:, :2])}
     assert all(np.linalg.norm(where[t] - queries.positions[0, :2]) > radius for t in first)
     with pytest.raises(EINetError, match="not a training query"):
-        loose.mine(model, loader, "no-such-token", np.random.default_rng(0))
+        loose.mine(model, query_batch, "no-such-token", np.random.default_rng(0))
 
 
 def test_mined_training_resumes_exactly(tiny_train_inputs, tmp_path):

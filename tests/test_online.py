@@ -7,7 +7,7 @@ import pytest
 
 from einet.benchmark.files import load_set
 from einet.cli import main
-from einet.data import FrameLoader
+from einet.data import CachedFrames
 from einet.errors import EINetError
 from einet.nuscenes import NuScenesReader
 from einet.online import PlaceMap, PlaceRecognizer
@@ -40,7 +40,7 @@ def test_live_inputs_equal_the_cache_and_the_map_answers_like_brute_force(world,
     queries = list(load_set(split, LOCATION, "test").tokens[:6])
     frames = {f.sample_token: f for f in reader.frames()}
     live = ot.describe_frames(reader, [frames[t] for t in queries])
-    cached = describe(ot.model, FrameLoader(reader, cache), queries)
+    cached = describe(ot.model, CachedFrames(reader, cache), queries)
     np.testing.assert_allclose(live, cached, atol=1e-5)  # sensor files -> the same inputs as training had
     d = ((np.asarray(ot_map.descriptors)[None] - live[:, None]) ** 2).sum(-1)
     hits = ot_map.search(live, k=3)

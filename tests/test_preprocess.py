@@ -18,8 +18,9 @@ from einet.preprocess.cache import (
     sparse_to_dense,
 )
 from einet.preprocess.run import preprocess, split_tokens
+from einet.spec import ImageSize
 
-SMALL = CacheConfig(image_height=88, image_width=160)
+SMALL = CacheConfig(ImageSize(160, 88))
 
 
 @pytest.fixture()

@@ -25,9 +25,10 @@ def _run(inputs, out, epochs, resume=False, **kw):
 
 
 def test_resume_continues_exactly(inputs, tmp_path):
-    straight = _run(inputs, tmp_path / "a", 2)["model"].state_dict()
-    _run(inputs, tmp_path / "b", 1)
-    resumed = _run(inputs, tmp_path / "b", 2, resume=True)["model"].state_dict()
+    """In the training process alone, or resumed with two loading workers: the same weights to the bit."""
+    straight = _run(inputs, tmp_path / "a", 2, workers=0)["model"].state_dict()
+    _run(inputs, tmp_path / "b", 1, workers=2)
+    resumed = _run(inputs, tmp_path / "b", 2, resume=True, workers=2)["model"].state_dict()
     assert all(torch.equal(straight[k], resumed[k]) for k in straight)
     log = (tmp_path / "b" / "log.csv").read_text().splitlines()
     assert log[0].startswith("epoch,loss,lr") and len(log) == 3

@@ -5,22 +5,25 @@ branch, runs once per run (resume stays exact) and is refused for models without
 import pytest
 import torch
 
-from einet.data import FrameLoader, training_tuples
+from einet.data import CachedFrames, training_tuples
 from einet.errors import EINetError
 from einet.models import create_model
 from einet.models.einet.pseudo_depth import pseudo_depth_range_image
 from einet.models.losses import depth_loss
 from einet.nuscenes import NuScenesReader
+from einet.spec import FrameRequest
 from einet.train.config import TrainConfig
 from einet.train.loop import train
 
-from .conftest import SMALLER_EINET
+from .conftest import MARGIN_SEEDS, MARGIN_THREADS, SMALLER_EINET, torch_threads
+
+RATIO = 0.7  # held-out depth error after / before the warm-up, on every seed and thread count (slow test)
 
 
 @pytest.fixture(scope="module")
 def loader_and_tuples(tiny_train_inputs):
     world, split, cache = tiny_train_inputs
-    return FrameLoader(NuScenesReader(world), cache), training_tuples(split)
+    return CachedFrames(NuScenesReader(world), cache), training_tuples(split)
 
 
 def test_lidar_depth_through_the_pseudo_depth_code_is_the_lidar_range_image(loader_and_tuples):
@@ -42,21 +45,22 @@ def test_lidar_depth_through_the_pseudo_depth_code_is_the_lidar_range_image(load
     assert relative.median() < 0.05
 
 
-def _run(inputs, out, epochs, resume=False, model="einet", warmup_steps=40, lr=1e-4):
+def _run(inputs, out, epochs, resume=False, model="einet", warmup_steps=40, lr=1e-4, seed=0):
     world, split, cache = inputs
     cfg = TrainConfig(model=model, preset="tiny", epochs=epochs, lr=lr, steps_per_epoch=1, validate=False,
-                      warmup_steps=warmup_steps)
+                      warmup_steps=warmup_steps, seed=seed)
     overrides = SMALLER_EINET if model.startswith("einet") else {}
     return train(world, "v1.0-trainval", split, cache, out, cfg, resume=resume, progress=False, **overrides)
 
 
-def test_warm_up_learns_depth_and_touches_only_the_camera_branch(tiny_train_inputs, loader_and_tuples, tmp_path):
-    loader, tuples = loader_and_tuples
+def warmed_depth_ratio(inputs, loader, tuples, out, seed: int) -> tuple[float, torch.nn.Module, dict]:
+    """Held-out depth L1 after 150 warm-up steps of a run seeded `seed` over the same of its initialisation;
+    the warmed model and the initial weights."""
     held = [t[0] for t in tuples[-4:]]
-    torch.manual_seed(0)
+    torch.manual_seed(seed)
     untouched = create_model("einet", preset="tiny", **SMALLER_EINET).state_dict()
-    warmed = _run(tiny_train_inputs, tmp_path / "w", 1, warmup_steps=150, lr=1e-12)["model"]
-    b = loader.batch(held, ("images", "sparse_depth"), warmed.image_size)
+    warmed = _run(inputs, out, 1, warmup_steps=150, lr=1e-12, seed=seed)["model"]
+    b = loader.batch(held, FrameRequest(("images", "sparse_depth"), warmed.input_spec.image))
 
     def error(model) -> float:
         with torch.no_grad():
@@ -65,11 +69,26 @@ def test_warm_up_learns_depth_and_touches_only_the_camera_branch(tiny_train_inpu
     fresh = create_model("einet", preset="tiny", **SMALLER_EINET)
     fresh.load_state_dict(untouched)
     before, after = error(fresh), error(warmed)
-    print(f"held-out depth L1: {before:.2f} m -> {after:.2f} m after 150 warm-up steps")
-    assert after < 0.7 * before
+    print(f"seed {seed} threads {torch.get_num_threads()}: held-out depth L1 {before:.2f} m -> {after:.2f} m after "
+          f"150 warm-up steps (ratio {after / before:.3f})")
+    return after / before, warmed, untouched
+
+
+def test_warm_up_learns_depth_and_touches_only_the_camera_branch(tiny_train_inputs, loader_and_tuples, tmp_path):
+    ratio, warmed, untouched = warmed_depth_ratio(tiny_train_inputs, *loader_and_tuples, tmp_path / "w", seed=0)
+    assert ratio < RATIO
     # Outside the camera branch only the one joint step at lr 1e-12 moved the weights: by next to nothing.
     moved = {k for k, v in warmed.state_dict().items() if not torch.allclose(v, untouched[k], atol=1e-9)}
     assert moved and all(k.startswith("camera.") for k in moved)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("threads", MARGIN_THREADS)
+@pytest.mark.parametrize("seed", MARGIN_SEEDS)
+def test_warm_up_learns_depth_on_any_seed_and_thread_count(seed, threads, tiny_train_inputs, loader_and_tuples,
+                                                          tmp_path):
+    with torch_threads(threads):
+        assert warmed_depth_ratio(tiny_train_inputs, *loader_and_tuples, tmp_path / "w", seed=seed)[0] < RATIO
 
 
 def test_train_takes_the_warm_up_once_and_resumes_exactly(tiny_train_inputs, tmp_path):

@@ -15,6 +15,15 @@ def add_dataroot_args(parser) -> None:
                              "v1.0-mini, ...; default: the dataroot's only v1.0-* folder)")
 
 
+def add_workers_arg(parser) -> None:
+    """--workers for commands that read frames through the data pipeline (einet.data.pipeline)."""
+    from ..machine import default_workers
+
+    parser.add_argument("--workers", type=int, default=-1,
+                        help=f"processes that read and decode frames beside this one (default -1: one per core "
+                             f"but this process's, at most 8; {default_workers()} here; 0: read in this process)")
+
+
 def infer_version(dataroot: str) -> str:
     """The one `v1.0-*` table folder of a dataroot; an error naming the folders when there are none or several."""
     root = Path(dataroot)

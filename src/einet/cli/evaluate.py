@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_dataroot_args
+from .common import add_dataroot_args, add_workers_arg
 
 
 def register(sub) -> None:
@@ -22,6 +22,7 @@ def register(sub) -> None:
                    help="degrade the queries' sensors (the database stays clean): no-lidar, no-cameras, "
                         "no-camera:CAM_FRONT (any camera), dark:F (images x F), noise:S (Gaussian, std S of 0..1); "
                         "written to RUN/eval-<set>-<degrade> by default")
+    add_workers_arg(p)
     p.set_defaults(func=run)
 
 
@@ -34,7 +35,7 @@ def run(args) -> int:
     tag = "-" + args.degrade.replace(",", "+").replace(":", "") if args.degrade else ""
     out = args.out or f"{default_eval_dir(args.run, args.query_set)}{tag}"
     result = evaluate_run(args.run, args.split, args.dataroot, args.version, args.query_set, args.epoch, out=out,
-                          degrade=args.degrade)
+                          degrade=args.degrade, workers=args.workers)
     print(markdown_table(result))
     print(f"\nwritten {out}/")
     return 0

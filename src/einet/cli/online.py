@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from .common import add_dataroot_args
+from .common import add_dataroot_args, add_workers_arg
 from .options import comma_list, parse_overrides
 
 
@@ -47,12 +47,14 @@ def register(sub) -> None:
     b.add_argument("--index-option", action="append", default=[], metavar="KEY=VALUE", dest="index_options",
                    help="index parameter (repeatable): hnsw M, ef_construction, ef_search; ivfpq nlist, m, nbits, "
                         "nprobe, rerank, train_per_list; qdrant collection, url")
+    add_workers_arg(b)
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=run_build)
     e = msub.add_parser("extend", help="add the frames of more scenes to a map (its own model)")
     e.add_argument("map", help="map folder")
     add_dataroot_args(e)
     _frames_args(e)
+    add_workers_arg(e)
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=run_extend)
     i = msub.add_parser("info", help="what a map holds and which model made it (its files are verified)")
@@ -94,7 +96,8 @@ def run_build(args) -> int:
     place_map = recognizer.build_map(args.dataroot, args.version, args.out, list(args.scenes) or None,
                                      list(args.tokens) or None, args.index, parse_overrides(args.index_options,
                                                                                             "--index-option"),
-                                     progress=not args.quiet, location=args.location, before=args.before)
+                                     progress=not args.quiet, location=args.location, before=args.before,
+                                     workers=args.workers)
     print(f"written {place_map.path}: {len(place_map)} entries of {place_map.dim}-d ({recognizer.name}), "
           f"index {place_map.manifest['index']['kind']}")
     return 0
@@ -107,7 +110,7 @@ def run_extend(args) -> int:
     recognizer, before = PlaceRecognizer.for_map(place_map), len(place_map)
     place_map = recognizer.extend(args.map, args.dataroot, args.version, list(args.scenes) or None,
                                   list(args.tokens) or None, progress=not args.quiet, location=args.location,
-                                  before=args.before)
+                                  before=args.before, workers=args.workers)
     print(f"{place_map.path}: {before} -> {len(place_map)} entries")
     return 0
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 
+from ..spec import PAPER_IMAGE_SIZE, ImageSize
 from .common import add_dataroot_args
 
 
@@ -16,8 +17,8 @@ def register(sub) -> None:
     add_dataroot_args(p)
     p.add_argument("--split", required=True, help="NUSC-PR split folder (einet benchmark build)")
     p.add_argument("--out", required=True, help="cache folder")
-    p.add_argument("--image-size", default="640x352", metavar="WxH",
-                   help="working resolution of the camera branch (default: 640x352, the paper's)")
+    p.add_argument("--image-size", default=str(PAPER_IMAGE_SIZE), metavar="WxH",
+                   help=f"working resolution of the camera branch (default: {PAPER_IMAGE_SIZE}, the paper's)")
     p.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)),
                    help="preprocessing processes (default: the CPU count, at most 4)")
     p.add_argument("--skip-bad", action="store_true",
@@ -28,15 +29,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..errors import EINetError
     from ..preprocess.cache import CacheConfig
     from ..preprocess.run import preprocess
 
-    try:
-        w, h = (int(v) for v in args.image_size.lower().split("x"))
-    except ValueError:
-        raise EINetError(f"--image-size must look like 640x352, got {args.image_size!r}") from None
-    result = preprocess(args.dataroot, args.version, args.split, args.out, CacheConfig(image_height=h, image_width=w),
+    cfg = CacheConfig(ImageSize.parse(args.image_size))
+    result = preprocess(args.dataroot, args.version, args.split, args.out, cfg,
                         workers=args.workers, skip_bad=args.skip_bad, progress=not args.quiet)
     print(f"cached {result['frames']} frames in {args.out} ({result['processed']} new, "
           f"{result['seconds']:.1f} s, {result['bad_frames']} bad; see report.json)")

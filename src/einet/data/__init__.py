@@ -1,6 +1,10 @@
-"""Batches for models: batch dicts with the keys listed in docs/architecture.md."""
+"""Model inputs: frame sources (the cache, live sensor files) and the pipeline that batches them in workers."""
 
+from ..machine import default_workers
+from .pipeline import FrameDataset, TupleDataset, frame_loader, tuple_loader
 from .raw import frame_batch
-from .tuples import FrameLoader, check_same_data, training_tuples
+from .sources import CachedFrames, FrameSource, collate
+from .tuples import check_same_data, training_tuples
 
-__all__ = ["frame_batch", "FrameLoader", "check_same_data", "training_tuples"]
+__all__ = ["CachedFrames", "FrameDataset", "FrameSource", "TupleDataset", "check_same_data", "collate",
+           "default_workers", "frame_batch", "frame_loader", "training_tuples", "tuple_loader"]

@@ -14,9 +14,12 @@ Each model then describes what it sees; no frame is dropped and nothing raises f
 
 from __future__ import annotations
 
+import hashlib
+
 import torch
 
 from ..data.images import IMAGENET_MEAN, IMAGENET_STD
+from ..data.sources import FrameSource
 from ..errors import EINetError
 from ..nuscenes.schema import CAMERAS
 
@@ -43,24 +46,36 @@ def parse_degradations(text: str) -> list[tuple[str, object]]:
     return items
 
 
+class DegradedFrames(FrameSource):
+    """The frames of `source` with the degradations applied to each; the noise of frame `token` is drawn
+    from a generator seeded by (seed, token), so it is the same in any process and any order."""
+
+    def __init__(self, source: FrameSource, items: list[tuple[str, object]], seed: int = 0):
+        self.source, self.items, self.seed, self.reader = source, items, seed, source.reader
+
+    def frame_inputs(self, token: str, request) -> dict:
+        digest = int.from_bytes(hashlib.sha256(f"{self.seed}/{token}".encode()).digest()[:8], "little")
+        return degrade(self.source.frame_inputs(token, request), self.items, torch.Generator().manual_seed(digest))
+
+
 def _rgb(images: torch.Tensor):
     mean = torch.tensor(IMAGENET_MEAN).view(3, 1, 1)
     std = torch.tensor(IMAGENET_STD).view(3, 1, 1)
     return images * std + mean, lambda rgb: (rgb - mean) / std
 
 
-def degrade(batch: dict, items: list[tuple[str, object]], generator: torch.Generator | None = None) -> dict:
-    """A copy of `batch` with the degradations applied (keys the batch lacks are left alone)."""
-    out = dict(batch)
+def degrade(inputs: dict, items: list[tuple[str, object]], generator: torch.Generator | None = None) -> dict:
+    """A copy of one frame's `inputs` with the degradations applied (keys it lacks are left alone)."""
+    out = dict(inputs)
     for name, value in items:
         if name == "no-lidar":
             if "lidar_range" in out:
                 out["lidar_range"] = torch.full_like(out["lidar_range"], -1.0)
             if "points" in out:
-                out["points"] = [p[:0] for p in out["points"]]
+                out["points"] = out["points"][:0]
             if "range_bev" in out:  # 5 range layers (-1 empty), 5 BEV height layers (0 empty)
-                out["range_bev"] = torch.cat([torch.full_like(out["range_bev"][:, :5], -1.0),
-                                              torch.zeros_like(out["range_bev"][:, 5:])], 1)
+                out["range_bev"] = torch.cat([torch.full_like(out["range_bev"][:5], -1.0),
+                                              torch.zeros_like(out["range_bev"][5:])])
             if "occupancy" in out:
                 out["occupancy"] = torch.zeros_like(out["occupancy"])
         elif "images" in out:
@@ -69,7 +84,7 @@ def degrade(batch: dict, items: list[tuple[str, object]], generator: torch.Gener
                 rgb = torch.zeros_like(rgb)
             elif name == "no-camera":
                 rgb = rgb.clone()
-                rgb[:, value] = 0.0
+                rgb[value] = 0.0
             elif name == "dark":
                 rgb = rgb * value
             else:

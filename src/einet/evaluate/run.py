@@ -10,12 +10,11 @@ import io
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from ..benchmark.evaluate import evaluate_split, markdown_table
 from ..benchmark.files import load_manifest, load_set
 from ..benchmark.metrics import DEFAULT_NS, retrieve
-from ..data import FrameLoader, check_same_data
+from ..data import CachedFrames, FrameSource, check_same_data
 from ..errors import EINetError
 from ..io import write_bytes, write_json
 from ..io.figures import pyplot, save_figure
@@ -24,13 +23,12 @@ from ..nuscenes import NuScenesReader, read_image
 from ..train.checkpoint import latest_epoch, load_checkpoint
 from ..train.descriptors import describe
 from ..train.loop import run_info
-from .degrade import degrade as deg
-from .degrade import parse_degradations
+from .degrade import DegradedFrames, parse_degradations
 
 
-def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out: str | Path,
+def evaluate_model(model, name: str, source: FrameSource, split: str | Path, out: str | Path,
                    query_set: str = "test", ns=DEFAULT_NS, figure: bool = True, info: dict | None = None,
-                   locations=None, degrade: str = "", known: dict | None = None) -> dict:
+                   locations=None, degrade: str = "", known: dict | None = None, workers: int = -1) -> dict:
     """Descriptors of the database and queries of `locations` (default: all of the split's) ->
     OUT/results.json (with `info`), results.md, descriptors.npz and (figure=True) retrievals.png.
     `degrade` (degrade.py) changes the queries' sensors; the database stays clean. `known` (token -> vector,
@@ -41,18 +39,17 @@ def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out
     tokens = sorted({t for loc in locations for set_name in ("database", query_set)
                      for t in load_set(split, loc, set_name).tokens})
     if degrade:
-        items = parse_degradations(degrade)
-        generator = torch.Generator().manual_seed(0)
+        degraded = DegradedFrames(source, parse_degradations(degrade))
         queries = sorted({t for loc in locations for t in load_set(split, loc, query_set).tokens})
         database = [t for t in tokens if t not in set(queries)]
-        vectors = np.concatenate([describe(model, loader, database),
-                                  describe(model, loader, queries, transform=lambda b: deg(b, items, generator))])
+        vectors = np.concatenate([describe(model, source, database, workers=workers),
+                                  describe(model, degraded, queries, workers=workers)])
         tokens = database + queries
         info = {**(info or {}), "degrade": degrade}
     else:
         known = known or {}
         missing = [t for t in tokens if t not in known]
-        described = dict(zip(missing, describe(model, loader, missing))) if missing else {}
+        described = dict(zip(missing, describe(model, source, missing, workers=workers))) if missing else {}
         vectors = np.stack([known[t] if t in known else described[t] for t in tokens])
     table = dict(zip(tokens, vectors))
     result = evaluate_split(split, table, query_set, ns, locations=locations)
@@ -63,7 +60,7 @@ def evaluate_model(model, name: str, loader: FrameLoader, split: str | Path, out
     np.savez(buf, tokens=np.array(tokens), descriptors=vectors.astype(np.float32))
     write_bytes(out / "descriptors.npz", buf.getvalue())
     if figure:
-        retrieval_figure(loader.reader, split, locations[0], query_set, table, out / "retrievals.png")
+        retrieval_figure(source.reader, split, locations[0], query_set, table, out / "retrievals.png")
     return result
 
 
@@ -74,7 +71,8 @@ def default_eval_dir(run: str | Path, query_set: str) -> Path:
 
 def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, version: str, query_set: str = "test",
                  epoch: int | None = None, out: str | Path | None = None, ns=DEFAULT_NS,
-                 figure: bool = True, locations=None, degrade: str = "", known: dict | None = None) -> dict:
+                 figure: bool = True, locations=None, degrade: str = "", known: dict | None = None,
+                 workers: int = -1) -> dict:
     """A run's checkpoint (the latest by default) on a split; writes to OUT (default RUN/eval-<set>).
     `known`: descriptors of this checkpoint to reuse (evaluate_model)."""
     run, split = Path(run), Path(split)
@@ -90,10 +88,10 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
     load_checkpoint(run, epoch, model, expect={"model": meta["model"], "preset": meta["preset"]})
     reader = NuScenesReader(dataroot, version)
     check_same_data(reader, split, meta["cache"])
-    return evaluate_model(model, meta["model"], FrameLoader(reader, meta["cache"]), split,
+    return evaluate_model(model, meta["model"], CachedFrames(reader, meta["cache"]), split,
                           out or default_eval_dir(run, query_set), query_set, ns, figure,
                           info={"run": str(run), "epoch": epoch, "preset": meta["preset"]}, locations=locations,
-                          degrade=degrade, known=known)
+                          degrade=degrade, known=known, workers=workers)
 
 
 def retrieval_figure(reader: NuScenesReader, split: Path, location: str, query_set: str, table: dict, out: Path,

@@ -15,7 +15,7 @@ from pathlib import Path
 import msgspec
 import torch
 
-from ..data import FrameLoader
+from ..data import CachedFrames
 from ..errors import EINetError
 from ..evaluate.run import evaluate_model, evaluate_run
 from ..models import code_fingerprint, create_model, model_class
@@ -93,7 +93,7 @@ def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, 
     torch.manual_seed(cfg.train.seed)
     net = (create_model(model) if model_class(model).training_free() else
            create_model(model, preset=cfg.preset_of(model), **cfg.model_overrides(model)))
-    loader = FrameLoader(NuScenesReader(ws.dataroot, ws.version), ws.cache)
+    loader = CachedFrames(NuScenesReader(ws.dataroot, ws.version), ws.cache)
     if untrained:
         loader.check_model(net, model)
         initialise(net, loader, split, cfg.train.seed)

@@ -23,6 +23,7 @@ from ..nuscenes import NuScenesReader, dataset_fingerprint
 from ..nuscenes.schema import LOCATION_ABBR, LOCATIONS
 from ..preprocess.cache import CacheConfig
 from ..preprocess.run import preprocess
+from ..spec import ImageSize
 from .config import ExperimentConfig
 
 
@@ -69,7 +70,7 @@ def prepare(dataroot: str | Path, version: str, root: str | Path, cfg: Experimen
         name = f"self-supervised-{cfg.protocol}-{LOCATION_ABBR[cfg.train_location]}"
         self_supervised = _split(reader, dataroot, version, ss_cfg, splits / name)
     einet = einet_config(cfg.preset_of("einet"))
-    cache_cfg = CacheConfig(image_height=einet.image_height, image_width=einet.image_width)
+    cache_cfg = CacheConfig(ImageSize(einet.image_width, einet.image_height))
     cache = root / cache_cfg.folder_name()
     for split in (supervised, self_supervised):
         if split is not None:

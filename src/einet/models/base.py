@@ -1,9 +1,11 @@
 """What every registered model declares, so that one loader, one training loop and one evaluation serve all.
 
-- `required_inputs`: the batch keys forward reads (docs/architecture.md, and `einet.data.FrameLoader`):
+- `required_inputs`: the batch keys forward reads (docs/architecture.md, and `einet.spec.BATCH_KEYS`):
   images, lidar_range, sparse_depth, calib, points, range_bev, occupancy; forward refuses a batch without
   one of them, naming it; `training_inputs`: the keys the training loss reads besides (EINet's sparse depth);
-- `image_size`: (width, height) the camera images are resized to, or None for LiDAR-only models;
+- `input_spec`: the sizes it reads (`einet.spec.InputSpec`): the camera images' working resolution (None for
+  LiDAR-only models), the LiDAR range image and, for EINet, its pseudo range image; the loader checks the
+  cache against it;
 - `descriptor_norm`: the L2 norm of every descriptor (1 for most; CVTNet's 768-d is three unit vectors,
   √3), or None where the original leaves it free (AdaFusion);
 - `training_loss(outputs, batch, positives, negatives, generator)`: the model's own objective on a batch of
@@ -30,6 +32,7 @@ import torch
 from torch import nn
 
 from ..errors import EINetError
+from ..spec import ImageSize, InputSpec
 from .recipe import PAPER_COMMON, Recipe
 
 
@@ -62,11 +65,11 @@ class PlaceModel(nn.Module):
         return "imagenet" if pretrained is True else str(pretrained) if pretrained else "random"
 
     @property
-    def image_size(self) -> tuple[int, int] | None:
+    def input_spec(self) -> InputSpec:
         cfg = getattr(self, "cfg", None)
         if "images" not in self.required_inputs or cfg is None:
-            return None
-        return cfg.image_width, cfg.image_height
+            return InputSpec()
+        return InputSpec(image=ImageSize(cfg.image_width, cfg.image_height))
 
     def training_loss(self, outputs: dict, batch: dict, positives: int, negatives: int,
                       generator: torch.Generator | None = None) -> dict:

@@ -8,7 +8,8 @@ from torch import nn
 
 def example_batch(model: nn.Module, frames: int = 1) -> dict:
     """Random inputs of the shapes a model asks for (camera poses: the nuScenes ring)."""
-    w, h = getattr(model, "image_size", None) or (160, 96)
+    spec = getattr(model, "input_spec", None)
+    w, h = (spec.image.width, spec.image.height) if spec and spec.image else (160, 96)  # image-free: any
     g = torch.Generator().manual_seed(0)
     k = torch.tensor([[w / 2, 0, w / 2], [0, w / 2, h / 2], [0, 0, 1.0]]).repeat(frames, 6, 1, 1)
     yaw = torch.deg2rad(torch.tensor([0, -55, -110, 180, 110, 55.0]))

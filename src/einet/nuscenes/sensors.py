@@ -32,11 +32,18 @@ def read_lidar(path: str | Path) -> np.ndarray:
     return points.copy()
 
 
-def read_image(path: str | Path) -> np.ndarray:
-    """(H, W, 3) uint8 RGB of a camera image; SensorFileError names the file if missing or corrupt."""
+def read_image(path: str | Path, at_least: tuple[int, int] | None = None) -> np.ndarray:
+    """(H, W, 3) uint8 RGB of a camera image; SensorFileError names the file if missing or corrupt.
+
+    With `at_least` (width, height), a JPEG is decoded at the smallest DCT scale (1/2, 1/4, 1/8) that keeps
+    both sides at least that large: a 1600 x 900 view read for 640 x 352 decodes at 800 x 450, about a third
+    of the full decode's time, and the resize that follows has a quarter of the pixels to read.
+    """
     path = Path(path)
     try:
         with Image.open(path) as img:
+            if at_least is not None:
+                img.draft("RGB", at_least)
             # convert() copies even an RGB image: a whole frame's copy per camera for nothing
             return np.asarray(img if img.mode == "RGB" else img.convert("RGB"))
     except FileNotFoundError:

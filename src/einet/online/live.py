@@ -1,8 +1,9 @@
 """A frame's model inputs straight from its sensor files, as a vehicle has them: no preprocessing cache.
 
-The same functions as the cache and the loader (`record_from_sensors`, `frame_inputs`), so that a map built
-here and the frames a model was trained on see identical inputs; each call is timed by stage:
-decode (LiDAR read, six JPEG decodes) and preprocess (range image, rendering, resizing).
+`LiveFrames` is a frame source (`einet.data.FrameSource`) built on the cache's own functions
+(`record_from_sensors`, `frame_inputs`), so a map built here and the frames a model was trained on see
+identical inputs. In this process it also times each frame by stage (`timings`): decode (LiDAR read, six
+JPEG decodes) and preprocess (range image, rendering, resizing).
 """
 
 from __future__ import annotations
@@ -10,59 +11,53 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import torch
 
-from ..data.tuples import collate, frame_inputs
-from ..geometry import LIDAR_RANGE_SPEC
-from ..nuscenes import Frame, NuScenesReader, read_image, read_lidar
+from ..data.images import normalise_images, resized
+from ..data.sources import FrameSource, frame_inputs
+from ..errors import EINetError
+from ..nuscenes import NuScenesReader, read_image, read_lidar
 from ..preprocess.cache import CacheConfig, record_from_sensors
 from ..preprocess.lidar import lidar_range_image
+from ..spec import PAPER_IMAGE_SIZE, FrameRequest, keys_from
 
 NEEDS_RECORD = {"lidar_range", "calib"}
-NEEDS_POINTS = {"points", "range_bev", "occupancy"}
-DEFAULT_SIZE = (640, 352)  # (W, H) of the calibration of models without images
-LIDAR_RANGE_SPEC_HW = (LIDAR_RANGE_SPEC.height, LIDAR_RANGE_SPEC.width)
 
 
-class LiveInputs:
-    """Batches for `model` from sensor files; `timings` accumulates seconds per stage of the last frames."""
-
-    def __init__(self, reader: NuScenesReader, model):
+class LiveFrames(FrameSource):
+    def __init__(self, reader: NuScenesReader):
         self.reader = reader
-        self.keys = tuple(model.required_inputs)
+        self.frames = {f.sample_token: f for f in reader.frames()}
+        self.timings: dict[str, float] = {}  # seconds per stage, summed over the frames read in this process
+
+    def frame_inputs(self, token: str, request: FrameRequest) -> dict:
+        frame = self.frames.get(token)
+        if frame is None:
+            raise EINetError(f"sample token {token!r} is not a keyframe of {self.reader.dataroot}")
+        start = time.perf_counter()
+        keys = set(request.keys)
         # A model that reads the range channel alone needs no colours: no JPEG decode, no rendering.
-        self.range_only = "lidar_range" in self.keys and model.lidar_channels == 1 and "calib" not in self.keys
-        self.size = model.image_size or DEFAULT_SIZE
-        self.cache_cfg = CacheConfig(image_height=self.size[1], image_width=self.size[0])
+        range_only = "lidar_range" in keys and request.lidar_channels == 1 and "calib" not in keys
+        rendering = bool(keys & NEEDS_RECORD) and not range_only
+        points = read_lidar(self.reader.path(frame.lidar)) if keys & (NEEDS_RECORD | keys_from("lidar")) else None
+        size = request.image or PAPER_IMAGE_SIZE  # the calibration's resolution for models without images
+        views = None
+        if "images" in keys or rendering:  # rendering samples colours at the native resolution
+            at_least = None if rendering else (size.width, size.height)
+            views = [read_image(self.reader.path(c), at_least) for c in frame.cameras]
+        decoded = time.perf_counter()
+        record = record_from_sensors(frame, points, np.stack(views), CacheConfig(size), depth_targets=False) \
+            if rendering else None
+        inputs = frame_inputs(frame, request, size, record, points,
+                              lambda: normalise_images(np.stack([resized(v, size) for v in views])),
+                              rendered=(lambda: range_channel_only(points)) if range_only else None)
+        self.timings["decode"] = self.timings.get("decode", 0.0) + decoded - start
+        self.timings["preprocess"] = self.timings.get("preprocess", 0.0) + time.perf_counter() - decoded
+        return inputs
 
-    def decode(self, frame: Frame) -> tuple[np.ndarray, np.ndarray | None]:
-        """The scan (N, 5) where the model reads LiDAR input and, where it reads images or rendered colours, the
-        six views."""
-        points = read_lidar(self.reader.path(frame.lidar)) if set(self.keys) & (NEEDS_RECORD | NEEDS_POINTS) else None
-        wants_images = "images" in self.keys or ("lidar_range" in self.keys and not self.range_only)
-        images = np.stack([read_image(self.reader.path(c)) for c in frame.cameras]) if wants_images else None
-        return points, images
 
-    def prepare(self, frame: Frame, points: np.ndarray, images: np.ndarray | None) -> dict:
-        """One frame's (uncollated) model inputs from its decoded sensors."""
-        if self.range_only:  # channel 0 as the cache has it; the colour channels empty (-1), unread
-            record = {"range": lidar_range_image(points)[0], "rgbv": np.zeros((4, *LIDAR_RANGE_SPEC_HW), np.uint8)}
-        else:
-            record = (record_from_sensors(frame, points, images, self.cache_cfg, depth_targets=False)
-                      if set(self.keys) & NEEDS_RECORD else None)
-        return frame_inputs(frame, self.keys, self.size, (self.size[1], self.size[0]), record, points,
-                            lambda: list(images))
-
-    def batch(self, frames: list[Frame], timings: dict | None = None) -> dict:
-        """The frames' batch; with `timings`, adds the seconds of "decode" and "preprocess"."""
-        decode = prepare = 0.0
-        inputs = []
-        for frame in frames:
-            start = time.perf_counter()
-            points, images = self.decode(frame)
-            decoded = time.perf_counter()
-            inputs.append(self.prepare(frame, points, images))
-            decode, prepare = decode + decoded - start, prepare + time.perf_counter() - decoded
-        if timings is not None:
-            timings["decode"] = timings.get("decode", 0.0) + decode
-            timings["preprocess"] = timings.get("preprocess", 0.0) + prepare
-        return collate(inputs)
+def range_channel_only(points: np.ndarray) -> torch.Tensor:
+    """(5, 32, 1056) `lidar_range` with the range channel as the cache has it and the colour channels empty
+    (-1): what a model that reads the range alone needs."""
+    rng = lidar_range_image(points)[0]
+    return torch.from_numpy(np.concatenate([rng[None], np.full((4, *rng.shape), -1.0, np.float32)]))

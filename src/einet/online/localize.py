@@ -19,7 +19,8 @@ from ..errors import EINetError
 from ..io import write_bytes, write_json
 from ..io.figures import pyplot, save_figure
 from ..nuscenes import NuScenesReader
-from .live import LiveInputs
+from ..spec import request_for
+from .live import LiveFrames
 from .map_store import PlaceMap
 from .recognizer import PlaceRecognizer, ego_pose
 from .sequence import SequenceMatcher
@@ -33,15 +34,15 @@ def localize_scene(recognizer: PlaceRecognizer, place_map: PlaceMap, reader: NuS
     frames = [f for f in reader.frames() if f.scene_name == scene]
     if not frames:
         raise EINetError(f"{reader.dataroot}: no scene {scene!r} in {reader.version}")
-    live = LiveInputs(reader, recognizer.model)
+    live, request = LiveFrames(reader), request_for(recognizer.model)
     same_place = place_map.location_ids == place_map.manifest["locations"].index(frames[0].location) \
         if frames[0].location in place_map.manifest["locations"] else np.zeros(len(place_map), bool)
     tree = cKDTree(place_map.poses[same_place, :2]) if same_place.any() else None
     matcher = SequenceMatcher(place_map.poses, place_map.descriptors, sequence) if sequence > 1 else None
     rows = []
     for frame in tqdm(frames, desc=f"localizing {scene}", unit="frame", disable=not progress):
-        timings: dict[str, float] = {}
-        batch = live.batch([frame], timings)
+        live.timings = timings = {}  # this frame's, read synchronously as a vehicle reads it
+        batch = live.batch([frame.sample_token], request)
         start = time.perf_counter()
         descriptor = recognizer.describe(batch)[0]
         searched = time.perf_counter()

@@ -10,20 +10,18 @@ from __future__ import annotations
 
 import hashlib
 import math
-import time
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
 
 import msgspec
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from ..errors import EINetError
 from ..models import create_model, model_class, random_init
 from ..nuscenes import Frame, NuScenesReader
 from .index import FaissBackend, QdrantBackend, index_params, new_backend
-from .live import LiveInputs
+from .live import LiveFrames
 from .map_store import Match, PlaceMap, write_map
 
 IDENTITY = ("name", "preset", "overrides", "weights_sha256", "descriptor_dim")
@@ -104,28 +102,25 @@ class PlaceRecognizer:
             return self.model(to_device(batch, self.device))["descriptor"].float().cpu().numpy()
 
     def describe_frames(self, reader: NuScenesReader, frames: list[Frame], batch_size: int = 8,
-                        progress: bool = False, timings: dict | None = None) -> np.ndarray:
-        """(N, D) descriptors of frames read from their sensor files."""
-        live = LiveInputs(reader, self.model)
-        out = []
-        for i in tqdm(range(0, len(frames), batch_size), desc="describing", unit="batch", disable=not progress):
-            batch = live.batch(frames[i:i + batch_size], timings)
-            start = time.perf_counter()
-            out.append(self.describe(batch))
-            if timings is not None:
-                timings["model"] = timings.get("model", 0.0) + time.perf_counter() - start
-        return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
+                        progress: bool = False, workers: int = -1) -> np.ndarray:
+        """(N, D) descriptors of frames read from their sensor files by `workers` loading processes."""
+        from ..train.descriptors import describe
+
+        tokens = [f.sample_token for f in frames]
+        return describe(self.model, LiveFrames(reader), tokens, batch_size, "describing" if progress else None,
+                        workers)
 
     # -- maps ---------------------------------------------------------------------------------------
 
     def build_map(self, dataroot: str | Path, version: str, out: str | Path, scenes: list[str] | None = None,
                   tokens: list[str] | None = None, index: str = "exact", index_options: dict | None = None,
-                  progress: bool = True, location: str | None = None, before: str | None = None) -> PlaceMap:
+                  progress: bool = True, location: str | None = None, before: str | None = None,
+                  workers: int = -1) -> PlaceMap:
         """Describe the frames of `scenes` (names), `tokens`, or `location` (captured `before` a date) and
-        write the map database OUT."""
+        write the map database OUT; `workers` loading processes read the sensor files."""
         reader = NuScenesReader(dataroot, version)
         frames = select_frames(reader, scenes, tokens, location, before)
-        vectors = self.describe_frames(reader, frames, progress=progress)
+        vectors = self.describe_frames(reader, frames, progress=progress, workers=workers)
         columns, scene_names, locations = _columns(frames, vectors)
         params = index_params(index, index_options, len(frames), vectors.shape[1])
         spec = {"kind": index, "params": params}
@@ -149,7 +144,7 @@ class PlaceRecognizer:
 
     def extend(self, path: str | Path, dataroot: str | Path, version: str, scenes: list[str] | None = None,
                tokens: list[str] | None = None, progress: bool = True, location: str | None = None,
-               before: str | None = None) -> PlaceMap:
+               before: str | None = None, workers: int = -1) -> PlaceMap:
         """Add frames to a map (atomically: a new generation; the old one stays until the switch)."""
         old = self.open_map(path)
         reader = NuScenesReader(dataroot, version)
@@ -157,7 +152,7 @@ class PlaceRecognizer:
         frames = [f for f in select_frames(reader, scenes, tokens, location, before) if f.sample_token not in have]
         if not frames:
             return old
-        vectors = self.describe_frames(reader, frames, progress=progress)
+        vectors = self.describe_frames(reader, frames, progress=progress, workers=workers)
         new, scene_names, locations = _columns(frames, vectors, old.manifest["scenes"], old.manifest["locations"])
         columns = {"descriptors": np.concatenate([np.asarray(old.descriptors), new["descriptors"]]),
                    "tokens": np.concatenate([old.tokens, new["tokens"]]),
@@ -186,7 +181,7 @@ class PlaceRecognizer:
         if isinstance(frame, Frame):
             if reader is None:
                 raise EINetError("query(frame) needs the reader of the frame's dataroot (reader=...)")
-            return place_map.search(self.describe_frames(reader, [frame]), k)[0]
+            return place_map.search(self.describe_frames(reader, [frame], workers=0), k)[0]
         return place_map.search(self.describe(frame), k)
 
     def _map_identity(self, dim: int) -> dict:

@@ -25,36 +25,48 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import EINetError
-from ..geometry import invert_transform
+from ..geometry import LIDAR_RANGE_SPEC, RangeImageSpec, invert_transform
 from ..io import read_json, write_bytes
 from ..nuscenes import Frame, read_image, read_lidar, sensor_path
 from ..nuscenes.tokens import check_token
+from ..spec import PAPER_IMAGE_SIZE, ImageSize, InputSpec
 from .appearance import rendered_range_image
 from .cameras import project_to_cameras
 from .depth import sparse_depth_targets
 from .lidar import remove_close
 
-FORMAT = "einet-cache/1"
+# 2: the manifest's config is the input contract (image size by name, the LiDAR range-image spec).
+FORMAT = "einet-cache/2"
 KEYS = ("range", "rgbv", "depth_index", "depth_value", "intrinsics", "cam_to_lidar")
 
 
 @dataclass(frozen=True)
 class CacheConfig:
-    image_height: int = 352  # working resolution of the camera branch (the paper's 352 x 640)
-    image_width: int = 640
+    """What a cache is made for: the camera branch's working image size (depth targets and intrinsics are at
+    it) and the LiDAR range image. The manifest records it; `input_spec` is what models are checked against."""
 
-    def __post_init__(self):
-        if self.image_height < 1 or self.image_width < 1:
-            raise EINetError(f"cache config: the working image size must be positive, got "
-                             f"{self.image_width}x{self.image_height}")
+    image: ImageSize = PAPER_IMAGE_SIZE
+    lidar_range: RangeImageSpec = LIDAR_RANGE_SPEC
+
+    @property
+    def input_spec(self) -> InputSpec:
+        return InputSpec(image=self.image, lidar_range=self.lidar_range)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        return {"image": asdict(self.image), "lidar_range": asdict(self.lidar_range)}
+
+    @classmethod
+    def from_manifest(cls, manifest: dict, cache: str | Path) -> CacheConfig:
+        try:
+            spec = InputSpec.from_dict(manifest["config"])
+        except (KeyError, TypeError, ValueError, EINetError) as err:
+            raise EINetError(f"{Path(cache) / 'manifest.json'}: 'config' is not a cache config ({err!r})") from None
+        return cls(spec.image, spec.lidar_range)
 
     def folder_name(self) -> str:
         """`cache-WxH`: the name the demo workspace and the benchmarks give a cache of this resolution (a
         cache holds one setting only, so caches of several resolutions sit side by side)."""
-        return f"cache-{self.image_width}x{self.image_height}"
+        return f"cache-{self.image}"
 
 
 def scaled_intrinsics(k: np.ndarray, from_size: tuple[int, int], to_size: tuple[int, int]) -> np.ndarray:
@@ -80,13 +92,13 @@ def record_from_sensors(frame: Frame, points: np.ndarray, images: np.ndarray, cf
     points = remove_close(points)  # ego-vehicle returns: neither rendered nor used as depth targets
     h, w = images.shape[1:3]
     projection = project_to_cameras(points, native, lidar_to_cams, (w, h))  # once, for rendering and depth
-    rendered = rendered_range_image(points, images, native, lidar_to_cams, projection=projection)
-    sx, sy = cfg.image_width / w, cfg.image_height / h
-    work = np.stack([scaled_intrinsics(k, (w, h), (cfg.image_width, cfg.image_height)) for k in native])
+    rendered = rendered_range_image(points, images, native, lidar_to_cams, cfg.lidar_range, projection)
+    sx, sy = cfg.image.width / w, cfg.image.height / h
+    work = np.stack([scaled_intrinsics(k, (w, h), (cfg.image.width, cfg.image.height)) for k in native])
     record = {"range": rendered[0], "rgbv": _to_uint8(rendered[1:]), "intrinsics": work.astype(np.float32),
               "cam_to_lidar": cam_to_lidar.astype(np.float32)}
     if depth_targets:
-        index, value = sparse_depth_targets(projection.scaled(sx, sy), cfg.image_height, cfg.image_width)
+        index, value = sparse_depth_targets(projection.scaled(sx, sy), cfg.image.height, cfg.image.width)
         record.update(depth_index=index.astype(np.int32), depth_value=value.astype(np.float16))
     return record
 
@@ -108,8 +120,8 @@ def load_cache_manifest(cache: str | Path) -> dict:
     manifest = read_json(Path(cache) / "manifest.json", "cache manifest",
                          "build the cache with `einet preprocess --out` on a fresh folder")
     if manifest.get("format") != FORMAT or not isinstance(manifest.get("config"), dict):
-        raise EINetError(f"{Path(cache) / 'manifest.json'}: not an einet cache manifest (format "
-                         f"{manifest.get('format')!r}, expected {FORMAT!r})")
+        raise EINetError(f"{Path(cache) / 'manifest.json'}: not an einet cache manifest of this version (format "
+                         f"{manifest.get('format')!r}, expected {FORMAT!r}); run einet preprocess into a new folder")
     return manifest
 
 

@@ -106,10 +106,14 @@ def _claim(cache: Path, settings: dict) -> None:
     holds frames of one dataset and one setting only (a rerun with others would silently mix them)."""
     if (cache / "manifest.json").exists():
         previous = load_cache_manifest(cache)
-        for key in ("dataset_fingerprint", "config"):
-            if previous.get(key) != settings[key]:
-                raise EINetError(f"{cache} holds a cache of other {'data' if key != 'config' else 'settings'} "
-                                 f"({key}: {previous.get(key)} there, {settings[key]} asked); use another --out")
+        if previous.get("dataset_fingerprint") != settings["dataset_fingerprint"]:
+            raise EINetError(f"{cache} holds a cache of other data (dataset_fingerprint: "
+                             f"{previous.get('dataset_fingerprint')} there, {settings['dataset_fingerprint']} "
+                             "asked); use another --out")
+        if previous.get("config") != settings["config"]:
+            there, asked = (CacheConfig.from_manifest(m, cache).input_spec for m in (previous, settings))
+            raise EINetError(f"{cache} holds a cache of other settings (inputs for [{there}] there, [{asked}] "
+                             "asked); use another --out")
         return
     if (cache / "frames").is_dir() and any((cache / "frames").iterdir()):
         raise EINetError(f"{cache} holds frames but no manifest.json (of unknown settings); use another --out")

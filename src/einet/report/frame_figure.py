@@ -10,13 +10,14 @@ import numpy as np
 from ..io.figures import pyplot, save_figure
 from ..nuscenes import Frame, NuScenesReader, read_image
 from ..preprocess.cache import CacheConfig, frame_record, rendered_from_record, sparse_to_dense
+from ..spec import ImageSize
 
 
 def frame_figure(reader: NuScenesReader, frame: Frame, out: str | Path) -> Path:
     """Write the PNG; depth targets are drawn at the images' own resolution."""
     images = [read_image(reader.path(c)) for c in frame.cameras]
     h, w = images[0].shape[:2]
-    record = frame_record(reader.dataroot, frame, CacheConfig(image_height=h, image_width=w))
+    record = frame_record(reader.dataroot, frame, CacheConfig(ImageSize(w, h)))
     depth = sparse_to_dense(record, len(images), h, w)
     rendered = rendered_from_record(record)
     plt = pyplot()

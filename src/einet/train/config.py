@@ -36,6 +36,7 @@ class TrainConfig:
     negatives: str | None = None  # fixed: the split's pre-sampled ones (the paper); mined: see mining.py
     mine_candidates: int = 100  # mined: random far database frames ranked per step
     mine_hardest: int = 16  # mined: the negatives are drawn among this many nearest of them
+    workers: int = -1  # data-loading processes; -1: one per core but the training process's (at most 8)
 
     def __post_init__(self):
         if self.recipe not in RECIPES:
@@ -52,6 +53,8 @@ class TrainConfig:
         if self.warmup_steps < 0 or not self.warmup_lr > 0:
             raise EINetError(f"train config: 'warmup_steps' must be >= 0 and 'warmup_lr' > 0, got "
                              f"{self.warmup_steps} and {self.warmup_lr}")
+        if self.workers < -1:
+            raise EINetError(f"train config: 'workers' must be >= 0 (or -1, the default), got {self.workers}")
         if self.mine_candidates < 1 or self.mine_hardest < 1:
             raise EINetError("train config: 'mine_candidates' and 'mine_hardest' must be >= 1, got "
                              f"{self.mine_candidates} and {self.mine_hardest}")

@@ -23,11 +23,14 @@ from tqdm import tqdm
 
 from ..benchmark.files import load_manifest, load_set
 from ..benchmark.metrics import evaluate_descriptors
-from ..data import FrameLoader, check_same_data, training_tuples
+from ..data import CachedFrames, FrameDataset, FrameSource, TupleDataset, check_same_data, frame_loader, training_tuples
+from ..data.pipeline import EpochSteps, tuple_loader
+from ..data.sources import concat, take
 from ..errors import EINetError
 from ..io import atomic_path, read_json, write_json
 from ..models import create_model, model_class
 from ..nuscenes import NuScenesReader
+from ..spec import request_for
 from .checkpoint import latest_epoch, load_checkpoint, save_checkpoint
 from .config import TrainConfig
 from .descriptors import describe
@@ -36,15 +39,15 @@ from .mining import NegativeMiner
 from .warmup import warm_up
 
 
-def validate(model, loader: FrameLoader, split: Path, locations=()) -> dict:
+def validate(model, source: FrameSource, split: Path, locations=(), workers: int = -1) -> dict:
     """AR@N on the validation queries of the split's locations (all by default; micro-averaged)."""
     results, weights = [], []
     for location in locations or load_manifest(split)["config"]["locations"]:
         val, db = load_set(split, location, "val"), load_set(split, location, "database")
         if len(val) == 0 or len(db) == 0:
             continue
-        r = evaluate_descriptors(describe(model, loader, db.tokens), describe(model, loader, val.tokens),
-                                 val.ground_truth)
+        r = evaluate_descriptors(describe(model, source, db.tokens, workers=workers),
+                                 describe(model, source, val.tokens, workers=workers), val.ground_truth)
         results.append(r.recall_at)
         weights.append(r.queries)
     if not results:
@@ -52,7 +55,8 @@ def validate(model, loader: FrameLoader, split: Path, locations=()) -> dict:
     return {f"val_ar@{n}": float(np.average([r[n] for r in results], weights=weights)) for n in results[0]}
 
 
-def initialise(model, loader: FrameLoader, split: Path, seed: int, device: torch.device | None = None) -> None:
+def initialise(model, source: FrameSource, split: Path, seed: int, device: torch.device | None = None,
+               workers: int = -1) -> None:
     """Data-dependent initialisation (NetVLAD's k-means) from random database frames of the split."""
     if not model.init_frames:
         return
@@ -61,7 +65,8 @@ def initialise(model, loader: FrameLoader, split: Path, seed: int, device: torch
     rng = np.random.default_rng([seed, 0])
     picked = [tokens[i] for i in rng.choice(len(tokens), min(model.init_frames, len(tokens)), replace=False)]
     device = device or torch.device("cpu")
-    model.initialise(to_device(loader.batch_for(model, picked[i:i + 8]), device) for i in range(0, len(picked), 8))
+    batches = frame_loader(FrameDataset(source, picked, request_for(model)), 8, workers, device)
+    model.initialise(to_device(b, device) for b in batches)
 
 
 def log_path(run: Path) -> Path:
@@ -73,8 +78,9 @@ def run_info(run: Path) -> dict:
     return read_json(run / "run.json", "run record", "it is written by `einet train`; train the run again")
 
 
-# Settings a resumed run may change: more epochs, where it runs, whether it validates (no effect on the weights).
-RESUMABLE = ("epochs", "device", "validate")
+# Settings a resumed run may change: more epochs, where it runs, whether it validates, how many processes
+# load the data (none changes the weights).
+RESUMABLE = ("epochs", "device", "validate", "workers")
 
 
 def check_same_settings(run: Path, meta: dict) -> None:
@@ -160,8 +166,8 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
             "cache": str(Path(cache).resolve())}
     reader = NuScenesReader(dataroot, version)
     check_same_data(reader, split, cache)
-    loader = FrameLoader(reader, cache)
-    loader.check_model(model, name)
+    source = CachedFrames(reader, cache)
+    source.check_model(model, name)
     split_cfg = manifest["config"]
     positives, negatives = split_cfg["n_positives"], split_cfg["n_negatives"]
     # Tuples short of positives or negatives (a sparse database) cannot form the fixed-size batch: skipped.
@@ -193,7 +199,7 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
     elif latest_epoch(run) is not None:
         raise EINetError(f"{run} already holds checkpoints; pass --resume or choose another --out")
     else:
-        initialise(model, loader, split, cfg.seed, dist.device)
+        initialise(model, source, split, cfg.seed, dist.device, cfg.workers)
     steps = cfg.steps_per_epoch or len(tuples)
     if steps < dist.world:
         raise EINetError(f"{steps} steps per epoch cannot be shared out over {dist.world} processes")
@@ -207,25 +213,31 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
         writer = SummaryWriter(str(run / "tensorboard"))
     warmup_seconds = 0.0
     if start == 0 and cfg.warmup_steps:  # before DDP wraps the model, which then shares rank 0's weights
-        warmup_seconds = warm_up(model, loader, tuples, cfg, dist.device, progress and dist.main, writer)
+        warmup_seconds = warm_up(model, source, tuples, cfg, dist.device, progress and dist.main, writer)
     net = dist.wrap(model)
     amp = cfg.amp and dist.device.type == "cuda"
+    request = request_for(model, training=True)
+    # This process's share of each epoch's steps (EpochSteps), read by the pipeline's workers; with mined
+    # negatives the workers read each tuple's query and positives, and the negatives mined here after them.
+    sampler = EpochSteps(len(tuples), steps, cfg.seed, dist.rank, dist.world)
+    dataset = TupleDataset(source, tuples, request, frames=1 + positives if miner is not None else None)
+    batches = tuple_loader(dataset, sampler, cfg.workers, dist.device)
     history = []
     for epoch in range(start + 1, cfg.epochs + 1):
-        order = np.random.default_rng([cfg.seed, epoch]).permutation(len(tuples))
+        sampler.set_epoch(epoch)
         if miner is not None:
-            miner.refresh(model, loader, progress=progress and dist.main)
-        total, t0 = 0.0, time.perf_counter()
-        # This process's share of the epoch's steps; the remainder is dropped so every rank takes as many
-        # steps as the others (DDP waits for all of them at each step).
-        my_steps = range(dist.rank, steps - steps % dist.world, dist.world)
-        bar = tqdm(my_steps, desc=f"{cfg.model} epoch {epoch}/{cfg.epochs}", disable=not (progress and dist.main))
-        for done, step in enumerate(bar, 1):
-            tokens = tuples[order[step % len(order)]]
+            miner.refresh(model, source, cfg.workers, progress=progress and dist.main)
+        total, waited, t0 = 0.0, 0.0, time.perf_counter()
+        bar = tqdm(zip(sampler.step_numbers(), list(sampler), batches), total=len(sampler),
+                   desc=f"{cfg.model} epoch {epoch}/{cfg.epochs}", disable=not (progress and dist.main))
+        ready = time.perf_counter()
+        for done, (step, index, batch) in enumerate(bar, 1):
+            waited += time.perf_counter() - ready  # the step waited this long for its batch
+            batch = to_device(batch, dist.device)
             if miner is not None:
-                mined = miner.mine(model, loader, tokens[0], np.random.default_rng([cfg.seed, epoch, step]))
-                tokens = tokens[:1 + positives] + mined
-            batch = to_device(loader.batch_for(model, tokens, training=True), dist.device)
+                rng = np.random.default_rng([cfg.seed, epoch, step])
+                mined = miner.mine(model, take(batch, slice(0, 1)), tuples[index][0], rng)
+                batch = concat(batch, to_device(source.batch(mined, request), dist.device))
             generator = torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch * 10_007 + step)
             autocast = torch.autocast("cuda", dtype=torch.bfloat16) if amp else contextlib.nullcontext()
             with autocast:
@@ -238,12 +250,16 @@ def train(dataroot: str | Path, version: str, split: str | Path, cache: str | Pa
             if writer is not None:
                 for key, value in losses.items():
                     writer.add_scalar(f"train/{key}", value.item(), (epoch - 1) * steps + step)
+            ready = time.perf_counter()
         scheduler.step()
-        row = {"epoch": epoch, "loss": total / max(1, len(my_steps)), "lr": optimizer.param_groups[0]["lr"],
-               "seconds": round(time.perf_counter() - t0 + (warmup_seconds if epoch == 1 else 0.0), 2)}
+        seconds = time.perf_counter() - t0
+        # data_wait: the share of the epoch's step time spent waiting for batches (high: add --workers)
+        row = {"epoch": epoch, "loss": total / max(1, len(sampler)), "lr": optimizer.param_groups[0]["lr"],
+               "seconds": round(seconds + (warmup_seconds if epoch == 1 else 0.0), 2),
+               "data_wait": round(waited / max(seconds, 1e-9), 4)}
         if dist.main:
             if cfg.validate:
-                row.update(validate(model, loader, split, cfg.locations))
+                row.update(validate(model, source, split, cfg.locations, cfg.workers))
             for key, value in row.items():
                 if key != "epoch":
                     writer.add_scalar(f"epoch/{key}", value, epoch)

@@ -26,9 +26,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from ..benchmark.files import load_manifest, load_set
-from ..data import FrameLoader
+from ..data import FrameSource
 from ..errors import EINetError
 from .descriptors import describe
 
@@ -47,13 +48,16 @@ class NegativeMiner:
             self.database[loc] = (db.tokens, db.positions[:, :2])
             self.query_at.update({t: (loc, xy) for t, xy in zip(train.tokens, train.positions[:, :2])})
 
-    def refresh(self, model, loader: FrameLoader, progress: bool = False) -> None:
+    def refresh(self, model, source: FrameSource, workers: int = -1, progress: bool = False) -> None:
         """Describe every database frame with the current weights (once per epoch)."""
-        self.cache = {loc: describe(model, loader, tokens, progress=f"mining cache {loc}" if progress else None)
+        self.cache = {loc: describe(model, source, tokens, progress=f"mining cache {loc}" if progress else None,
+                                    workers=workers)
                       for loc, (tokens, _) in self.database.items()}
 
-    def mine(self, model, loader: FrameLoader, query: str, rng: np.random.Generator) -> list[str]:
-        """Tokens of `negatives` database frames beyond the negative distance, hard for the current model."""
+    def mine(self, model, query_batch: dict, query: str, rng: np.random.Generator) -> list[str]:
+        """Tokens of `negatives` database frames beyond the negative distance, hard for the current model;
+        `query_batch` holds the query's inputs (one frame, on the model's device), which the training process
+        already has: the query is described from it, not read again."""
         if query not in self.query_at:
             raise EINetError(f"mined negatives: {query} is not a training query of the split")
         loc, xy = self.query_at[query]
@@ -63,7 +67,17 @@ class NegativeMiner:
             raise EINetError(f"mined negatives: query {query} has {len(far)} database frames beyond "
                              f"{self.distance} m, fewer than {self.negatives}")
         picked = rng.choice(far, min(len(far), self.candidates), replace=False)
-        descriptor = describe(model, loader, [query])[0]
+        descriptor = query_descriptor(model, query_batch)
         distance = ((self.cache[loc][picked] - descriptor) ** 2).sum(1)
         hardest = picked[np.argsort(distance, kind="stable")[:self.hardest]]
         return [tokens[i] for i in rng.choice(hardest, self.negatives, replace=False)]
+
+
+def query_descriptor(model, batch: dict) -> np.ndarray:
+    """The descriptor of a one-frame batch in eval mode, as `describe` gives it."""
+    was_training = model.training
+    model.eval()
+    with torch.no_grad():
+        descriptor = model(batch)["descriptor"][0].float().cpu().numpy()
+    model.train(was_training)
+    return descriptor

@@ -14,22 +14,25 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ..data import FrameLoader
+from ..data import FrameDataset, FrameSource, frame_loader
+from ..spec import request_for
 from .config import TrainConfig
 from .distributed import to_device
 
 
-def warm_up(model, loader: FrameLoader, tuples: list[list[str]], cfg: TrainConfig, device: torch.device,
+def warm_up(model, source: FrameSource, tuples: list[list[str]], cfg: TrainConfig, device: torch.device,
             progress: bool = True, writer=None) -> float:
     """Take the warm-up steps; the seconds they took."""
     started = time.perf_counter()
     frames = sorted({token for t in tuples for token in t})
     order = np.random.default_rng([cfg.seed, 0]).permutation(len(frames))
+    tokens = [frames[order[step % len(frames)]] for step in range(cfg.warmup_steps)]
+    request = request_for(model, keys=model.warmup_inputs)
+    batches = frame_loader(FrameDataset(source, tokens, request), 1, cfg.workers, device)
     optimizer = torch.optim.Adam(model.warmup_parameters(), lr=cfg.warmup_lr)
-    bar = tqdm(range(cfg.warmup_steps), desc=f"{cfg.model} warm-up", disable=not progress)
-    for step in bar:
-        token = frames[order[step % len(frames)]]
-        batch = to_device(loader.batch([token], model.warmup_inputs, model.image_size), device)
+    bar = tqdm(enumerate(batches), total=len(tokens), desc=f"{cfg.model} warm-up", disable=not progress)
+    for step, batch in bar:
+        batch = to_device(batch, device)
         loss = model.warmup_loss(batch)
         optimizer.zero_grad()
         loss.backward()

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ...errors import EINetError
+from ...geometry import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC
+from ...spec import PAPER_IMAGE_SIZE
 from ..presets import preset_config
 
 ENCODERS = ("resnet10_half", "resnet10", "resnet18", "resnet34")
@@ -12,8 +14,8 @@ ENCODERS = ("resnet10_half", "resnet10", "resnet18", "resnet34")
 
 @dataclass(frozen=True)
 class EINetConfig:
-    image_height: int = 352
-    image_width: int = 640
+    image_height: int = PAPER_IMAGE_SIZE.height
+    image_width: int = PAPER_IMAGE_SIZE.width
     encoder: str = "resnet34"
     pretrained: bool | str = False  # True: torchvision's ImageNet weights; a path: a saved state dict
     cvt_grid: tuple[int, int] = (11, 20)  # every scale is pooled to this per view for the cross-view attention
@@ -22,11 +24,11 @@ class EINetConfig:
     decoder_channels: tuple[int, ...] = (16, 32, 64, 128, 256)
     min_depth: float = 0.1
     max_depth: float = 80.0
-    pseudo_range_height: int = 352
+    pseudo_range_height: int = PSEUDO_RANGE_SPEC.height
     pseudo_fov_deg: tuple[float, float] = (10.0, -30.0)  # (up, down) of the pseudo range image, the LiDAR's
     pseudo_outside: str = "drop"  # camera points outside that field of view: "drop" or "clamp" (edge rows)
-    range_width: int = 1056
-    lidar_height: int = 32
+    range_width: int = LIDAR_RANGE_SPEC.width  # both range images' columns
+    lidar_height: int = LIDAR_RANGE_SPEC.height
     column_pool: int = 1  # >1 pools range-image columns before the OT modules (tiny preset)
     d_model: int = 256
     ot_heads: int = 4

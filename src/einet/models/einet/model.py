@@ -13,9 +13,12 @@ place recognition worse (docs/learning.md). EINet-rL (no L_d) has no warm-up sta
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import torch
 
 from ...geometry import RangeImageSpec
+from ...spec import InputSpec
 from ..base import PlaceModel
 from ..layers.overlap import OverlapModule, pool_columns
 from ..losses import depth_loss
@@ -62,6 +65,10 @@ class EINet(PlaceModel):
 
     def warmup_parameters(self) -> list:
         return list(self.camera.parameters())
+
+    @property
+    def input_spec(self) -> InputSpec:
+        return replace(super().input_spec, pseudo_range=self.pseudo_spec)
 
     @property
     def lidar_channels(self) -> int:

@@ -1,0 +1,126 @@
+"""The input contract between data and models: what a model reads, at which sizes, and where each batch key
+comes from.
+
+`InputSpec` is declared by every model (`PlaceModel.input_spec`) and recorded by `einet preprocess` in the
+cache manifest; the loader compares the two before the first batch. `BATCH_KEYS` is the one table of batch
+keys: its source (the cache, the sensor files or the pose tables), dtype and per-frame shape.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from .errors import EINetError
+from .geometry import LIDAR_RANGE_SPEC, RangeImageSpec
+
+
+@dataclass(frozen=True)
+class ImageSize:
+    """A camera image's working resolution, in pixels; printed and parsed as WIDTHxHEIGHT."""
+
+    width: int
+    height: int
+
+    def __post_init__(self):
+        if not (isinstance(self.width, int) and isinstance(self.height, int) and self.width > 0 and self.height > 0):
+            raise EINetError(f"image size: width and height must be positive integers, got {self.width}x{self.height}")
+
+    def __str__(self) -> str:
+        return f"{self.width}x{self.height}"
+
+    @classmethod
+    def parse(cls, text: str, option: str = "--image-size") -> ImageSize:
+        """'640x352' -> ImageSize(640, 352); EINetError naming `option` otherwise."""
+        try:
+            width, height = (int(v) for v in text.lower().split("x"))
+            return cls(width, height)
+        except (ValueError, EINetError):
+            raise EINetError(f"{option} must look like 640x352 (width x height, positive), got {text!r}") from None
+
+
+PAPER_IMAGE_SIZE = ImageSize(640, 352)  # the paper's camera-branch input (nuScenes' 1600 x 900, scaled)
+
+
+@dataclass(frozen=True)
+class InputSpec:
+    """What a model reads: the camera images' working resolution (None: no camera input), the LiDAR range
+    image and, for EINet, the camera branch's pseudo range image (made inside the model, so not cached)."""
+
+    image: ImageSize | None = None
+    lidar_range: RangeImageSpec = LIDAR_RANGE_SPEC
+    pseudo_range: RangeImageSpec | None = None
+
+    def __str__(self) -> str:
+        parts = [f"images {self.image}" if self.image else "no images", f"LiDAR range {_range(self.lidar_range)}"]
+        if self.pseudo_range is not None:
+            parts.append(f"pseudo range {_range(self.pseudo_range)}")
+        return ", ".join(parts)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> InputSpec:
+        return cls(image=ImageSize(**d["image"]) if d.get("image") else None,
+                   lidar_range=RangeImageSpec(**d["lidar_range"]),
+                   pseudo_range=RangeImageSpec(**d["pseudo_range"]) if d.get("pseudo_range") else None)
+
+
+def _range(spec: RangeImageSpec) -> str:
+    return (f"{spec.height}x{spec.width} (fov {spec.fov_up_deg:+g}/{spec.fov_down_deg:+g} deg, "
+            f"max {spec.max_range:g} m, {spec.outside})")
+
+
+@dataclass(frozen=True)
+class BatchKey:
+    source: str  # "cache" (einet preprocess), "lidar" (the scan file), "cameras" (the six JPEGs), "tables"
+    dtype: str
+    shape: str  # per frame; H x W is the working image size
+    meaning: str
+    at_image_size: bool = False  # tied to the working image resolution the cache was made at
+
+
+BATCH_KEYS = {
+    "images": BatchKey("cameras", "float32", "(6, 3, H, W)", "ImageNet-normalised RGB, clockwise from CAM_FRONT"),
+    "lidar_range": BatchKey("cache", "float32", "(5, 32, 1056)",
+                            "range (m) and the rendered R, G, B, visible in 0..1; -1 where empty"),
+    "sparse_depth": BatchKey("cache", "float32", "(6, H, W)", "LiDAR depth targets (m), 0 where none",
+                             at_image_size=True),
+    "calib": BatchKey("cache", "float32", "{intrinsics (6, 3, 3), cam_to_lidar (6, 4, 4), lidar_to_ego (4, 4)}",
+                      "intrinsics at the working resolution, the camera -> LiDAR chain", at_image_size=True),
+    "pose": BatchKey("tables", "float32", "(4, 4)", "LiDAR -> global at the scan's timestamp"),
+    "points": BatchKey("lidar", "float32", "(N, 4)", "x, y, z, intensity in the LiDAR frame (a list, not stacked)"),
+    "range_bev": BatchKey("lidar", "float32", "(10, 32, 1056)", "CVTNet's five range and five BEV layers"),
+    "occupancy": BatchKey("lidar", "float32", "(72, 72, 48)", "AdaFusion's voxel grid"),
+}
+
+
+def keys_from(source: str) -> frozenset[str]:
+    return frozenset(k for k, v in BATCH_KEYS.items() if v.source == source)
+
+
+def check_keys(keys) -> None:
+    unknown = sorted(set(keys) - set(BATCH_KEYS))
+    if unknown:
+        raise EINetError(f"unknown batch key(s) {unknown}; known: {', '.join(BATCH_KEYS)}")
+
+
+@dataclass(frozen=True)
+class FrameRequest:
+    """What to load for each frame: the batch keys, the images' size (None: the source's own, the cache's
+    working resolution), and how many `lidar_range` channels are read (1: the range alone, so a live frame
+    needs neither its JPEGs nor the rendering)."""
+
+    keys: tuple[str, ...]
+    image: ImageSize | None = None
+    lidar_channels: int = 5
+
+    def __post_init__(self):
+        check_keys(self.keys)
+
+
+def request_for(model, training: bool = False, keys=None) -> FrameRequest:
+    """What `model` reads (with `training`, its loss's inputs too; `keys` instead names them)."""
+    if keys is None:
+        keys = (*model.required_inputs, *(model.training_inputs if training else ()))
+    return FrameRequest(tuple(dict.fromkeys(keys)), model.input_spec.image, model.lidar_channels)
