@@ -4,9 +4,9 @@
    depth targets, calibration, pose) on nuScenes-size frames (six 1600 x 900 JPEGs, as
    `preprocess_end_to_end.py` renders them). Reference in the same run: the synchronous loader einet had
    before the pipeline (every JPEG decoded at full size, then resized, in the training process). Then the
-   pipeline (`einet.data.tuple_loader`: DCT-scaled decode, DataLoader workers) with 0, 1 and 2 workers.
-   The images' difference between the two decode paths is printed per channel (0..255 units); every other
-   key is checked bit for bit.
+   pipeline (`einet.data.tuple_loader`: EINet's images from the cache's working-size views, DataLoader
+   workers) with 0, 1 and 2 workers. The images' difference between the two paths is printed per channel
+   (0..255 units); every other key is checked bit for bit.
 2. The data-wait share of a real training run (the time a step waits for its batch over the step time, as
    `einet train` logs it in log.csv's `data_wait`) for EINet's CPU preset on the tiny world, with 0 and 2
    workers.
@@ -34,17 +34,20 @@ from preprocess_end_to_end import nuscenes_size_world  # noqa: E402
 
 
 def reference_images(source, token: str, size):
-    """The loader before the pipeline: each view decoded at full size, then resized (bilinear)."""
+    """The loader before the pipeline: each view decoded at full size, resized (bilinear), then normalised
+    with torch's arithmetic."""
+    import torch
     from PIL import Image
 
-    from einet.data.images import normalise_images
+    from einet.data.images import IMAGENET_MEAN, IMAGENET_STD
     from einet.nuscenes import read_image
 
     frame = source.frames[token]
     views = [np.asarray(Image.fromarray(read_image(source.reader.path(c))).resize((size.width, size.height),
                                                                                   Image.BILINEAR))
              for c in frame.cameras]
-    return normalise_images(np.stack(views))
+    x = torch.from_numpy(np.stack(views)).movedim(-1, -3).float() / 255.0
+    return (x - torch.tensor(IMAGENET_MEAN).view(3, 1, 1)) / torch.tensor(IMAGENET_STD).view(3, 1, 1)
 
 
 def paper_cache(world: Path, out: Path):
@@ -88,31 +91,32 @@ def tuples_per_second(world: Path, cache: Path, n: int) -> tuple[list, dict, dic
 
     rows, diffs = [], {"mean": np.zeros(3), "max": np.zeros(3)}
     start = time.perf_counter()
-    old = [reference(t) for t in tuples]
+    for t in tuples:
+        reference(t)
     ref_rate = n / (time.perf_counter() - start)
     rows.append(["synchronous, full-size decode (before)", "-", f"{ref_rate:.2f}", "1.00"])
     rates = {}
     for workers in (0, 1, 2):
         sampler = EpochSteps(len(tuples), len(tuples), seed=0)
-        order = list(sampler)
         loader = tuple_loader(TupleDataset(source, tuples, request), sampler, workers, torch.device("cpu"))
         start = time.perf_counter()
-        batches = list(loader)
+        for _ in loader:
+            pass
         rates[workers] = n / (time.perf_counter() - start)
-        rows.append(["pipeline, DCT-scaled decode", str(workers), f"{rates[workers]:.2f}",
+        rows.append(["pipeline (the cache's working-size views)", str(workers), f"{rates[workers]:.2f}",
                      f"{rates[workers] / ref_rate:.2f}"])
-        if workers == 2:
-            for index, batch in zip(order, batches):
-                for key in batch:
-                    if key == "images":
-                        d = ((batch[key] - old[index][key]) * torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1)
-                             * 255).abs()  # back to 0..255 units
-                        diffs["mean"] += d.mean(dim=(0, 1, 3, 4)).numpy() / n
-                        diffs["max"] = np.maximum(diffs["max"], d.amax(dim=(0, 1, 3, 4)).numpy())
-                    elif key == "calib":
-                        assert all(torch.equal(batch[key][k], old[index][key][k]) for k in batch[key]), key
-                    else:
-                        assert torch.equal(batch[key], old[index][key]), key
+    checked = 6  # tuples compared with the reference, key by key
+    for t in tuples[:checked]:
+        new, old = source.batch(t, request), reference(t)
+        for key in new:
+            if key == "images":
+                d = ((new[key] - old[key]) * torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1) * 255).abs()
+                diffs["mean"] += d.mean(dim=(0, 1, 3, 4)).numpy() / checked  # in 0..255 units
+                diffs["max"] = np.maximum(diffs["max"], d.amax(dim=(0, 1, 3, 4)).numpy())
+            elif key == "calib":
+                assert all(torch.equal(new[key][k], old[key][k]) for k in new[key]), key
+            else:
+                assert torch.equal(new[key], old[key]), key
     return rows, {"reference": ref_rate, **{f"workers_{w}": r for w, r in rates.items()}}, \
         {k: v.round(3).tolist() for k, v in diffs.items()}
 
@@ -124,7 +128,7 @@ def data_wait(work: Path) -> dict:
     from einet.train.config import TrainConfig
     from einet.train.loop import train
 
-    world, split, cache = work / "tiny", work / "split", work / "cache"
+    world, split, cache = work / "tiny", work / "tiny-split", work / "tiny-cache"
     generate(world, "tiny", seed=0, workers=2, progress=False)
     main(["benchmark", "build", "--dataroot", str(world), "--locations", "boston-seaport", "--out", str(split)])
     main(["preprocess", "--dataroot", str(world), "--split", str(split), "--out", str(cache), "--image-size",
@@ -188,20 +192,23 @@ def cached_images(cache: Path, world: Path, repeat: int = 3) -> dict:
 
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--world", type=Path, help="a 1600 x 900 world written by an earlier run")
+    parser.add_argument("--world", type=Path, help="a 1600 x 900 world: reused where it exists, else written "
+                                                   "there (default: a fresh one in a temporary folder)")
     parser.add_argument("--tuples", type=int, default=24, help="tuples of 7 frames read per loader")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        world = args.world or nuscenes_size_world(tmp / "world")
+        world = args.world or tmp / "world"
+        if not (world / "v1.0-trainval").is_dir():
+            nuscenes_size_world(world)
         paper_cache(world, tmp / "cache")
         rows, rates, diffs = tuples_per_second(world, tmp / "cache", args.tuples)
+        print_table(f"Paper-preset training tuples (7 frames of six 1600 x 900 JPEGs) a second, {args.tuples} "
+                    "tuples", ["loader", "workers", "tuples/s", "x before"], rows)
+        print(f"\nimages, pipeline - before, per channel R/G/B (0..255): mean {diffs['mean']}, max "
+              f"{diffs['max']}; every other key bit for bit equal")
         images = cached_images(tmp / "cache", world)
         wait = data_wait(tmp)
-    print_table(f"Paper-preset training tuples (7 frames of six 1600 x 900 JPEGs) a second, {args.tuples} tuples",
-                ["loader", "workers", "tuples/s", "x before"], rows)
-    print(f"\nimages, pipeline - before, per channel R/G/B (0..255): mean {diffs['mean']}, max {diffs['max']}; "
-          "every other key bit for bit equal")
     print_table("Data-wait share of EINet's CPU-preset training (tiny world, one epoch)",
                 ["workers", "data wait / step time", "epoch s"],
                 [[w, f"{100 * v['data_wait']:.1f} %", f"{v['seconds']:.1f}"] for w, v in wait.items()])

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import contextlib
+import os
 
 import pytest
 import torch
 
 from einet.synth import generate
+
+# Frames are read in the calling process unless a test asks for workers: the suite's loaders read a few
+# dozen small frames each, where starting a loading process costs more than it saves. The tests of the
+# pipeline, of resume and of DDP name their workers.
+os.environ.setdefault("EINET_WORKERS", "0")
 
 # The seeds and torch thread counts on which every test that trains must keep its margin (the slow
 # `..._on_any_seed_and_thread_count` tests): a margin that holds for one seed's or one float order's run

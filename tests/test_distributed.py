@@ -16,7 +16,8 @@ def _rank(rank: int, world: int, port: int, inputs, out: str) -> None:
     from einet.train.loop import train
 
     world_root, split, cache = inputs
-    cfg = TrainConfig(model="ot", preset="tiny", epochs=1, lr=1e-3, steps_per_epoch=4, validate=False, device="cpu")
+    cfg = TrainConfig(model="ot", preset="tiny", epochs=1, lr=1e-3, steps_per_epoch=4, validate=False, device="cpu",
+                      workers=1)  # each rank's share of the steps read by a loading process of its own
     model = train(world_root, "v1.0-trainval", split, cache, f"{out}/run", cfg, progress=False)["model"]
     save_file({k: v.contiguous() for k, v in model.state_dict().items()}, f"{out}/rank{rank}.safetensors")
     torch.distributed.destroy_process_group()

@@ -100,4 +100,53 @@ def test_epoch_steps_follow_seed_and_epoch_and_share_out_over_ranks():
     assert [list(r) for r in ranks] == [[int(order[s % 10]) for s in share] for share in shares]
     one.set_epoch(4)
     assert list(one) != [int(order[s % 10]) for s in range(25)]
-    assert default_workers() >= 1
+
+
+def test_default_workers_from_the_cores_or_einet_workers(monkeypatch):
+    from einet.machine import usable_cores
+
+    monkeypatch.delenv("EINET_WORKERS")
+    assert default_workers() == max(1, min(8, usable_cores() - 1))
+    monkeypatch.setenv("EINET_WORKERS", "3")
+    assert default_workers() == 3
+    monkeypatch.setenv("EINET_WORKERS", "-2")
+    with pytest.raises(EINetError, match="EINET_WORKERS='-2': expected a number"):
+        default_workers()
+
+
+def test_live_sensor_files_give_the_cached_frames_inputs_bit_for_bit(source_and_tuples):
+    """What a map is built from (LiveFrames) is what the model was trained on (CachedFrames), images too."""
+    from einet.online.live import LiveFrames
+
+    source, tuples = source_and_tuples
+    model = create_model("einet", preset="tiny", **SMALLER_EINET)
+    live, cached = LiveFrames(source.reader).batch_for(model, tuples[0]), source.batch_for(model, tuples[0])
+    assert live.keys() == cached.keys() == {"images", "lidar_range", "calib"}
+    assert torch.equal(live["images"], cached["images"]) and torch.equal(live["lidar_range"], cached["lidar_range"])
+    assert all(torch.equal(live["calib"][k], cached["calib"][k]) for k in cached["calib"])
+
+
+def test_inputs_at_the_cache_size_read_the_cached_views(source_and_tuples, micro_world, micro_split, tmp_path):
+    """EINet's images come from the cache's working-size JPEGs, within a JPEG's rounding of a full-size decode
+    + resize; a cache made with --no-images holds none, and the same request decodes the original JPEGs."""
+    from einet.preprocess.cache import CacheConfig, load_record, views_from_record
+    from einet.preprocess.run import preprocess
+
+    source, tuples = source_and_tuples
+    token = tuples[0][0]
+    images = source.batch([token], FrameRequest(("images", "calib"), ImageSize(96, 64)))["images"][0]
+    assert torch.equal(images, normalise_images(views_from_record(load_record(source.cache, token))))
+    full = normalise_images(np.stack([np.asarray(Image.fromarray(read_image(source.reader.path(c)))
+                                                 .resize((96, 64), Image.BILINEAR))
+                                      for c in source.frames[token].cameras]))
+    diff = ((images - full) * torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1) * 255).abs()
+    print(f"cached views - full decode: mean {diff.mean():.2f}, max {diff.max():.1f} (0..255)")
+    assert 0 < diff.mean() < 3
+    bare = tmp_path / "bare"
+    preprocess(micro_world, "v1.0-trainval", micro_split, bare, CacheConfig(ImageSize(64, 32), images=False),
+               progress=False)
+    other = CachedFrames(NuScenesReader(micro_world), bare)
+    first = next(iter(other.frames))
+    assert "jpeg" not in load_record(bare, first)
+    batch = other.batch([first], FrameRequest(("images", "calib"), ImageSize(64, 32)))
+    assert batch["images"].shape == (1, 6, 3, 32, 64)

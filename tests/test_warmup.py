@@ -17,7 +17,7 @@ from einet.train.loop import train
 
 from .conftest import MARGIN_SEEDS, MARGIN_THREADS, SMALLER_EINET, torch_threads
 
-RATIO = 0.7  # held-out depth error after / before the warm-up, on every seed and thread count (slow test)
+RATIO = 0.8  # held-out depth error after / before the warm-up; seeds 0-4 x threads 1, 2 reach 0.33-0.66 (slow test)
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,19 @@ from __future__ import annotations
 
 import os
 
+from .errors import EINetError
+
 
 def usable_cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def default_workers() -> int:
-    """One loading process per core this process may use, but one (the training process's), at most 8."""
-    return max(1, min(8, usable_cores() - 1))
+    """$EINET_WORKERS where set (a machine's own choice, once for every command), else one loading process
+    per core this process may use but one (the training process's), at most 8."""
+    value = os.environ.get("EINET_WORKERS")
+    if value is None:
+        return max(1, min(8, usable_cores() - 1))
+    if not value.isdigit():
+        raise EINetError(f"EINET_WORKERS={value!r}: expected a number of loading processes (0 or more)")
+    return int(value)

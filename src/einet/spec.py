@@ -81,7 +81,8 @@ class BatchKey:
 
 
 BATCH_KEYS = {
-    "images": BatchKey("cameras", "float32", "(6, 3, H, W)", "ImageNet-normalised RGB, clockwise from CAM_FRONT"),
+    "images": BatchKey("cameras", "float32", "(6, 3, H, W)", "ImageNet-normalised RGB, clockwise from CAM_FRONT "
+                       "(with keys at the cache's size, from the cache's working-size views where it holds them)"),
     "lidar_range": BatchKey("cache", "float32", "(5, 32, 1056)",
                             "range (m) and the rendered R, G, B, visible in 0..1; -1 where empty"),
     "sparse_depth": BatchKey("cache", "float32", "(6, H, W)", "LiDAR depth targets (m), 0 where none",
@@ -97,6 +98,12 @@ BATCH_KEYS = {
 
 def keys_from(source: str) -> frozenset[str]:
     return frozenset(k for k, v in BATCH_KEYS.items() if v.source == source)
+
+
+def at_cache_size(keys) -> bool:
+    """Whether these inputs are tied to the cache's working resolution (depth targets, intrinsics): then a
+    model's images are that resolution too, and are read from the cache's working-size views."""
+    return any(BATCH_KEYS[k].at_image_size for k in keys)
 
 
 def check_keys(keys) -> None:

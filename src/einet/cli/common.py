@@ -20,8 +20,9 @@ def add_workers_arg(parser) -> None:
     from ..machine import default_workers
 
     parser.add_argument("--workers", type=int, default=-1,
-                        help=f"processes that read and decode frames beside this one (default -1: one per core "
-                             f"but this process's, at most 8; {default_workers()} here; 0: read in this process)")
+                        help=f"processes that read and decode frames beside this one (default -1: $EINET_WORKERS, "
+                             f"else one per core but this process's, at most 8; {default_workers()} here; 0: read "
+                             "in this process)")
 
 
 def infer_version(dataroot: str) -> str:

@@ -21,6 +21,9 @@ def register(sub) -> None:
                    help=f"working resolution of the camera branch (default: {PAPER_IMAGE_SIZE}, the paper's)")
     p.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)),
                    help="preprocessing processes (default: the CPU count, at most 4)")
+    p.add_argument("--no-images", action="store_true",
+                   help="do not cache the six views at the working resolution (JPEG, ~120 KiB a frame at 640x352); "
+                        "training then decodes the original JPEGs, about 8x the time (benchmarks/loader.py)")
     p.add_argument("--skip-bad", action="store_true",
                    help="skip frames whose files are missing or corrupt and list them in report.json "
                         "(default: stop at the first)")
@@ -32,7 +35,7 @@ def run(args) -> int:
     from ..preprocess.cache import CacheConfig
     from ..preprocess.run import preprocess
 
-    cfg = CacheConfig(ImageSize.parse(args.image_size))
+    cfg = CacheConfig(ImageSize.parse(args.image_size), images=not args.no_images)
     result = preprocess(args.dataroot, args.version, args.split, args.out, cfg,
                         workers=args.workers, skip_bad=args.skip_bad, progress=not args.quiet)
     print(f"cached {result['frames']} frames in {args.out} ({result['processed']} new, "

@@ -34,8 +34,8 @@ TRAIN_HELP = {
                  "drawn among the far database frames the current model finds nearest, as LCPR's training",
     "mine_candidates": "mined: random far database frames ranked per step",
     "mine_hardest": "mined: the negatives are drawn among this many nearest candidates",
-    "workers": "processes that read and decode the tuples beside the training process (-1: one per core but "
-               "the training process's, at most 8; 0: read in the training process)",
+    "workers": "processes that read and decode the tuples beside the training process (-1: $EINET_WORKERS, "
+               "else one per core but the training process's, at most 8; 0: read in the training process)",
 }
 CHOICES = {"negatives": ("fixed", "mined"), "recipe": ("model", "paper-common"),
            "optimizer": ("adam", "amsgrad", "sgd")}

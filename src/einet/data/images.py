@@ -15,12 +15,28 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
+def _lookup_table() -> np.ndarray:
+    """(3, 256) float32: (v / 255 - mean) / std of every 8-bit value v, per channel."""
+    mean = np.asarray(IMAGENET_MEAN, np.float32)[:, None]
+    std = np.asarray(IMAGENET_STD, np.float32)[:, None]
+    return (np.arange(256, dtype=np.float32)[None] / np.float32(255) - mean) / std
+
+
+LOOKUP = _lookup_table()
+
+
 def normalise_images(rgb: np.ndarray) -> torch.Tensor:
-    """(..., H, W, 3) uint8 RGB -> (..., 3, H, W) float32, (x / 255 - mean) / std."""
-    x = torch.from_numpy(np.ascontiguousarray(rgb)).movedim(-1, -3).float() / 255.0
-    mean = torch.tensor(IMAGENET_MEAN).view(3, 1, 1)
-    std = torch.tensor(IMAGENET_STD).view(3, 1, 1)
-    return (x - mean) / std
+    """(..., H, W, 3) uint8 RGB -> (..., 3, H, W) float32, (x / 255 - mean) / std.
+
+    A table lookup per channel: one pass that writes the channels-first result, several times cheaper than
+    the arithmetic (it is most of a loading worker's time at 640 x 352), and the same bits in any process
+    and with any thread count (torch's element-wise arithmetic is not: its vectorised and scalar loops split
+    a tensor differently with more threads, and a worker runs one)."""
+    chw = np.ascontiguousarray(np.moveaxis(np.asarray(rgb), -1, -3))  # uint8: the cheap copy
+    out = np.empty(chw.shape, np.float32)
+    for c in range(3):
+        np.take(LOOKUP[c], chw[..., c, :, :], out=out[..., c, :, :], mode="clip")  # uint8 is always in range
+    return torch.from_numpy(out)
 
 
 def working_images(paths: list[Path], size: ImageSize) -> torch.Tensor:

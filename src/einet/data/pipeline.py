@@ -20,7 +20,8 @@ PREFETCH = 4  # batches each worker keeps ready
 
 
 def resolve_workers(workers: int) -> int:
-    """-1 (the default of every command) means `default_workers()`; 0 loads in the calling process."""
+    """-1 (the default of every command) means `default_workers()` ($EINET_WORKERS or the cores); 0 loads in
+    the calling process."""
     return default_workers() if workers < 0 else workers
 
 
@@ -76,9 +77,12 @@ class EpochSteps(Sampler):
 
 def _loader(dataset: Dataset, workers: int, device: torch.device, persistent: bool, **kwargs) -> DataLoader:
     workers = resolve_workers(workers)
+    # A generator of its own: a DataLoader draws its workers' base seed from it at every new iterator, which
+    # would otherwise take a number from torch's global generator (the one dropout draws from) a different
+    # number of times with and without persistent workers, and a resumed run would not continue exactly.
     return DataLoader(dataset, num_workers=workers, pin_memory=device.type == "cuda",
                       persistent_workers=persistent and workers > 0, prefetch_factor=PREFETCH if workers else None,
-                      **kwargs)
+                      generator=torch.Generator().manual_seed(0), **kwargs)
 
 
 def tuple_loader(dataset: TupleDataset, sampler: EpochSteps, workers: int, device: torch.device) -> DataLoader:

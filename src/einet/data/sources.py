@@ -12,13 +12,21 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch.utils.data import default_collate
 
 from ..errors import EINetError
 from ..nuscenes import NuScenesReader, read_lidar
 from ..preprocess.baseline_inputs import cvtnet_inputs, occupancy_grid
-from ..preprocess.cache import CacheConfig, load_cache_manifest, load_record, rendered_from_record, sparse_to_dense
-from ..spec import BATCH_KEYS, FrameRequest, ImageSize, keys_from, request_for
-from .images import working_images
+from ..preprocess.cache import (
+    CacheConfig,
+    load_cache_manifest,
+    load_record,
+    rendered_from_record,
+    sparse_to_dense,
+    views_from_record,
+)
+from ..spec import BATCH_KEYS, FrameRequest, ImageSize, at_cache_size, keys_from, request_for
+from .images import normalise_images, working_images
 
 
 class FrameSource:
@@ -62,11 +70,15 @@ class CachedFrames(FrameSource):
         if frame is None:
             raise EINetError(f"sample token {token!r} is not a keyframe of {self.reader.dataroot}")
         keys = set(request.keys)
-        record = load_record(self.cache, token) if keys & keys_from("cache") else None
+        cached_views = "images" in keys and self.config.images and at_cache_size(keys)
+        record = load_record(self.cache, token) if keys & keys_from("cache") or cached_views else None
         points = read_lidar(self.reader.path(frame.lidar)) if keys & keys_from("lidar") else None
-        return frame_inputs(frame, request, self.config.image, record, points,
-                            lambda: working_images([self.reader.path(c) for c in frame.cameras],
-                                                   request.image or self.config.image))
+        if cached_views:
+            images = lambda: normalise_images(views_from_record(record))  # noqa: E731
+        else:
+            paths = [self.reader.path(c) for c in frame.cameras]
+            images = lambda: working_images(paths, request.image or self.config.image)  # noqa: E731
+        return frame_inputs(frame, request, self.config.image, record, points, images)
 
 
 def frame_inputs(frame, request: FrameRequest, record_image: ImageSize, record: dict | None,
@@ -99,7 +111,7 @@ def collate(frames: list[dict]) -> dict:
         elif isinstance(first, dict):
             out[key] = collate(values)
         else:
-            out[key] = torch.stack(values)
+            out[key] = default_collate(values)  # stacks; in a loading worker, straight into shared memory
     return out
 
 

@@ -17,9 +17,9 @@ from ..data.images import normalise_images, resized
 from ..data.sources import FrameSource, frame_inputs
 from ..errors import EINetError
 from ..nuscenes import NuScenesReader, read_image, read_lidar
-from ..preprocess.cache import CacheConfig, record_from_sensors
+from ..preprocess.cache import CacheConfig, record_from_sensors, views_from_record, working_size_jpegs
 from ..preprocess.lidar import lidar_range_image
-from ..spec import PAPER_IMAGE_SIZE, FrameRequest, keys_from
+from ..spec import PAPER_IMAGE_SIZE, FrameRequest, at_cache_size, keys_from
 
 NEEDS_RECORD = {"lidar_range", "calib"}
 
@@ -41,15 +41,23 @@ class LiveFrames(FrameSource):
         rendering = bool(keys & NEEDS_RECORD) and not range_only
         points = read_lidar(self.reader.path(frame.lidar)) if keys & (NEEDS_RECORD | keys_from("lidar")) else None
         size = request.image or PAPER_IMAGE_SIZE  # the calibration's resolution for models without images
-        views = None
-        if "images" in keys or rendering:  # rendering samples colours at the native resolution
-            at_least = None if rendering else (size.width, size.height)
-            views = [read_image(self.reader.path(c), at_least) for c in frame.cameras]
+        paths = [self.reader.path(c) for c in frame.cameras]
+        # Rendering samples colours at the native resolution; the model's images are made as the cached
+        # frames' are (CachedFrames), so that a map and the training frames see the same pixels.
+        # Inputs at the cache's size (EINet's) take their images from the cache's working-size views.
+        cached_views = "images" in keys and at_cache_size(keys)
+        native = np.stack([read_image(p) for p in paths]) if rendering or cached_views else None
+        views = [read_image(p, (size.width, size.height)) for p in paths] \
+            if "images" in keys and not cached_views else None
         decoded = time.perf_counter()
-        record = record_from_sensors(frame, points, np.stack(views), CacheConfig(size), depth_targets=False) \
-            if rendering else None
-        inputs = frame_inputs(frame, request, size, record, points,
-                              lambda: normalise_images(np.stack([resized(v, size) for v in views])),
+        cfg = CacheConfig(size, images=cached_views)
+        record = record_from_sensors(frame, points, native, cfg, depth_targets=False) if rendering else None
+        if cached_views:
+            record = record if record is not None else working_size_jpegs(native, size)
+            images = lambda: normalise_images(views_from_record(record))  # noqa: E731
+        else:
+            images = lambda: normalise_images(np.stack([resized(v, size) for v in views]))  # noqa: E731
+        inputs = frame_inputs(frame, request, size, record, points, images,
                               rendered=(lambda: range_channel_only(points)) if range_only else None)
         self.timings["decode"] = self.timings.get("decode", 0.0) + decoded - start
         self.timings["preprocess"] = self.timings.get("preprocess", 0.0) + time.perf_counter() - decoded

@@ -9,10 +9,14 @@
         depth_value   (M,) float16           LiDAR depth (m) at those pixels, working resolution H x W
         intrinsics    (6, 3, 3) float32      at the working resolution
         cam_to_lidar  (6, 4, 4) float32      full chain camera -> ego(t_cam) -> global -> ego(t_lidar) -> LiDAR
+        jpeg          (K,) uint8             the six views at the working resolution as JPEGs (quality 90),
+        jpeg_offsets  (7,) int64             view i is jpeg[offsets[i]:offsets[i + 1]] (with `images`, the default)
     CACHE/report.json                frames that failed (with --skip-bad) and why
 
 Files are written atomically, so an interrupted run leaves only complete frames and resumes where it
-stopped. Images are not cached: decoding the JPEGs at load time is cheaper than storing them.
+stopped. With `images` (the default) the six views are cached at the working resolution: for nuScenes'
+1600 x 900 views at 640 x 352, decoding them costs 6.8 ms a frame against 54 ms from the original JPEGs
+(DCT-scaled), for 122 KiB a frame on disk (`benchmarks/loader.py`; docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from ..errors import EINetError
 from ..geometry import LIDAR_RANGE_SPEC, RangeImageSpec, invert_transform
@@ -38,6 +43,8 @@ from .lidar import remove_close
 # 2: the manifest's config is the input contract (image size by name, the LiDAR range-image spec).
 FORMAT = "einet-cache/2"
 KEYS = ("range", "rgbv", "depth_index", "depth_value", "intrinsics", "cam_to_lidar")
+IMAGE_KEYS = ("jpeg", "jpeg_offsets")
+JPEG_QUALITY = 90
 
 
 @dataclass(frozen=True)
@@ -47,21 +54,23 @@ class CacheConfig:
 
     image: ImageSize = PAPER_IMAGE_SIZE
     lidar_range: RangeImageSpec = LIDAR_RANGE_SPEC
+    images: bool = True  # the views at the working resolution too (JPEG), read instead of the originals
 
     @property
     def input_spec(self) -> InputSpec:
         return InputSpec(image=self.image, lidar_range=self.lidar_range)
 
     def to_dict(self) -> dict:
-        return {"image": asdict(self.image), "lidar_range": asdict(self.lidar_range)}
+        return {"image": asdict(self.image), "lidar_range": asdict(self.lidar_range), "images": self.images}
 
     @classmethod
     def from_manifest(cls, manifest: dict, cache: str | Path) -> CacheConfig:
         try:
             spec = InputSpec.from_dict(manifest["config"])
+            images = manifest["config"]["images"]
         except (KeyError, TypeError, ValueError, EINetError) as err:
             raise EINetError(f"{Path(cache) / 'manifest.json'}: 'config' is not a cache config ({err!r})") from None
-        return cls(spec.image, spec.lidar_range)
+        return cls(spec.image, spec.lidar_range, bool(images))
 
     def folder_name(self) -> str:
         """`cache-WxH`: the name the demo workspace and the benchmarks give a cache of this resolution (a
@@ -85,7 +94,8 @@ def frame_record(dataroot: str | Path, frame: Frame, cfg: CacheConfig) -> dict[s
 def record_from_sensors(frame: Frame, points: np.ndarray, images: np.ndarray, cfg: CacheConfig,
                         depth_targets: bool = True) -> dict[str, np.ndarray]:
     """The cache record of a frame from its decoded scan (N, 5) and images (6, H, W, 3); without
-    `depth_targets` (inference: only the training loss reads them) the depth arrays are left out."""
+    `depth_targets` (inference: only the training loss reads them) the depth arrays are left out, and with
+    `cfg.images` the views at the working resolution are in it."""
     cam_to_lidar = np.stack([frame.camera_to_lidar(i) for i in range(len(frame.cameras))])
     lidar_to_cams = np.stack([invert_transform(t) for t in cam_to_lidar])
     native = np.stack([c.intrinsics for c in frame.cameras])
@@ -100,7 +110,32 @@ def record_from_sensors(frame: Frame, points: np.ndarray, images: np.ndarray, cf
     if depth_targets:
         index, value = sparse_depth_targets(projection.scaled(sx, sy), cfg.image.height, cfg.image.width)
         record.update(depth_index=index.astype(np.int32), depth_value=value.astype(np.float16))
+    if cfg.images:
+        record.update(working_size_jpegs(images, cfg.image))
     return record
+
+
+def working_size_jpegs(views: np.ndarray, size: ImageSize) -> dict[str, np.ndarray]:
+    """The six (H, W, 3) views resized to `size` (bilinear) and encoded as JPEGs, concatenated."""
+    encoded = []
+    for view in views:
+        buf = io.BytesIO()
+        img = Image.fromarray(view)
+        if img.size != (size.width, size.height):
+            img = img.resize((size.width, size.height), Image.BILINEAR)
+        img.save(buf, "JPEG", quality=JPEG_QUALITY)
+        encoded.append(np.frombuffer(buf.getvalue(), np.uint8))
+    return {"jpeg": np.concatenate(encoded), "jpeg_offsets": np.cumsum([0] + [len(e) for e in encoded])}
+
+
+def views_from_record(record: dict[str, np.ndarray]) -> np.ndarray:
+    """(6, h, w, 3) uint8: the cached working-size views, decoded."""
+    jpeg, offsets = record["jpeg"], record["jpeg_offsets"]
+    views = []
+    for i in range(len(offsets) - 1):
+        with Image.open(io.BytesIO(jpeg[offsets[i]:offsets[i + 1]].tobytes())) as img:
+            views.append(np.asarray(img.convert("RGB")))
+    return np.stack(views)
 
 
 def _to_uint8(channels: np.ndarray) -> np.ndarray:
@@ -142,7 +177,7 @@ def load_record(cache: str | Path, token: str) -> dict[str, np.ndarray]:
     path = frame_path(cache, token)
     try:
         with np.load(path, allow_pickle=False) as data:
-            record = {k: data[k] for k in KEYS}
+            record = {k: data[k] for k in (*KEYS, *(k for k in IMAGE_KEYS if k in data.files))}
     except FileNotFoundError:
         raise EINetError(f"{path}: frame {token!r} is not in the cache; run `einet preprocess`") from None
     except (KeyError, ValueError, OSError, zipfile.BadZipFile) as err:
