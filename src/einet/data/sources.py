@@ -25,7 +25,7 @@ from ..preprocess.cache import (
     sparse_to_dense,
     views_from_record,
 )
-from ..spec import BATCH_KEYS, FrameRequest, ImageSize, at_cache_size, keys_from, request_for
+from ..spec import FrameRequest, ImageSize, at_cache_size, keys_from, request_for
 from .images import normalise_images, working_images
 
 
@@ -47,8 +47,9 @@ class FrameSource:
 
 
 class CachedFrames(FrameSource):
-    """Frames of a preprocessing cache: range images, depth targets and calibration from the cache, images
-    and scan-derived inputs from the sensor files."""
+    """Frames of a preprocessing cache: range images, depth targets and calibration from the cache; images
+    from its working-size views where the inputs are at its size (EINet's), else from the camera files;
+    scan-derived inputs from the LiDAR file."""
 
     def __init__(self, reader: NuScenesReader, cache: str | Path):
         self.reader, self.cache = reader, Path(cache)
@@ -60,8 +61,8 @@ class CachedFrames(FrameSource):
         its LiDAR branch another range image than the cache's. The message names both and the fix."""
         keys = {*model.required_inputs, *model.training_inputs}
         wanted, have = model.input_spec, self.config.input_spec
-        sized = any(BATCH_KEYS[k].at_image_size for k in keys)
-        if (sized and wanted.image != have.image) or ("lidar_range" in keys and wanted.lidar_range != have.lidar_range):
+        other_image = at_cache_size(keys) and wanted.image != have.image
+        if other_image or ("lidar_range" in keys and wanted.lidar_range != have.lidar_range):
             raise EINetError(f"{self.cache} holds inputs for [{have}], but {name} reads [{wanted}]: run einet "
                              f"preprocess --image-size {wanted.image or have.image} --out <a new cache folder>")
 
