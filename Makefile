@@ -2,6 +2,7 @@
 #   make demo   set up .venv and run the main job on the synthetic world
 #   make test   set up .venv and run the test suite
 #   make lock   refresh requirements.lock from pyproject.toml's ranges
+#   make docs   draw the docs' figures of the studies from their committed results
 # Setup is idempotent: .venv is only rebuilt when pyproject.toml or requirements.lock changes, and then from
 # scratch, with exactly the lock's versions (hash-checked, nothing else resolved), so every machine runs the
 # environment the numbers in the docs were measured in.
@@ -13,7 +14,7 @@ STAMP := $(VENV)/.installed
 LOCK := requirements.lock
 PIP_TOOLS := pip-tools==7.7.0
 
-.PHONY: setup lock demo test test-all bench clean
+.PHONY: setup lock demo test test-all bench docs clean
 
 setup: $(STAMP)
 
@@ -48,6 +49,11 @@ test-all: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
+
+# The docs' figures of the studies, drawn from their committed results (docs/results/*.json): each figure
+# exists once, in docs/.
+docs: $(STAMP)
+	$(BIN)/einet study figures --results docs/results --out docs
 
 clean:
 	rm -rf $(VENV) .venv-lock data .pytest_cache

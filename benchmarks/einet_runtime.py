@@ -12,13 +12,9 @@ On a GPU (--device cuda) both fp32 and autocast (bf16) are timed.
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import torch
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
+from harness import print_table, save
 
 
 def main(argv=None) -> dict:
@@ -30,7 +26,7 @@ def main(argv=None) -> dict:
     from einet.models import create_model
     from einet.models.summary import example_batch
     from einet.report.runtime import PAPER_MS, module_times
-    from einet.train.distributed import to_device
+    from einet.runs import to_device
 
     model = create_model("einet", preset=args.preset).eval().to(args.device)
     batch = to_device(example_batch(model), torch.device(args.device))

@@ -18,43 +18,25 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, machine, print_table  # noqa: E402
+from harness import RESULTS, median_ms, print_table, save
 
 TRAINABLE = ("netvlad", "mrnetvlad", "ot", "cvtnet", "adafusion", "lcpr", "einet", "einet_rl", "einet_rc")
 
 
 def timed(fn, device: torch.device, repeat: int) -> float:
-    """Median milliseconds of fn() after one warm-up, with CUDA events on a GPU."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        if device.type == "cuda":
-            start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
-            start.record()
-            fn()
-            end.record()
-            torch.cuda.synchronize()
-            times.append(start.elapsed_time(end))
-        else:
-            t = time.perf_counter()
-            fn()
-            times.append((time.perf_counter() - t) * 1000)
-    return float(np.median(times))
+    """Median milliseconds of fn() after one warm-up, the GPU synchronised around each call."""
+    return median_ms(fn, repeat, sync=torch.cuda.synchronize if device.type == "cuda" else None)
 
 
 def table4(preset: str, device: torch.device, repeat: int) -> dict:
     from einet.models import create_model, random_init
     from einet.models.summary import example_batch
     from einet.report.runtime import PAPER_MS, module_times
-    from einet.train.distributed import to_device
+    from einet.runs import to_device
 
     model = create_model("einet", preset=preset, **random_init("einet")).to(device).eval()
     batch = to_device(example_batch(model), device)
@@ -66,7 +48,7 @@ def table4(preset: str, device: torch.device, repeat: int) -> dict:
 def pseudo_depth(preset: str, device: torch.device, repeat: int) -> float:
     from einet.models import create_model, random_init
     from einet.models.summary import example_batch
-    from einet.train.distributed import to_device
+    from einet.runs import to_device
 
     model = create_model("einet", preset=preset, **random_init("einet")).to(device).eval()
     batch = to_device(example_batch(model), device)
@@ -80,7 +62,7 @@ def pseudo_depth(preset: str, device: torch.device, repeat: int) -> float:
 def training_step(name: str, preset: str, device: torch.device, repeat: int) -> dict:
     from einet.models import create_model, random_init
     from einet.models.summary import example_batch
-    from einet.train.distributed import to_device
+    from einet.runs import to_device
 
     torch.manual_seed(0)
     model = create_model(name, preset=preset, **random_init(name)).to(device).train()
@@ -106,7 +88,7 @@ def training_step(name: str, preset: str, device: torch.device, repeat: int) -> 
 def compiled_forward(preset: str, device: torch.device, repeat: int) -> dict:
     from einet.models import create_model, random_init
     from einet.models.summary import example_batch
-    from einet.train.distributed import to_device
+    from einet.runs import to_device
 
     model = create_model("einet", preset=preset, **random_init("einet")).to(device).eval()
     batch = to_device(example_batch(model), device)
@@ -135,7 +117,7 @@ def main(argv=None) -> dict:
     preset = "tiny" if args.small or device.type == "cpu" else "paper"
     started = time.perf_counter()
     result = {"device": torch.cuda.get_device_name(0) if device.type == "cuda" else "cpu", "preset": preset,
-              "torch": str(torch.__version__), "machine": machine()}
+              "torch": str(torch.__version__)}
     result["table4"] = table4(preset, device, args.repeat)
     result["pseudo_depth_ms"] = pseudo_depth(preset, device, args.repeat)
     result["training_steps"] = [training_step(m, preset, device, max(2, args.repeat // 3))
@@ -156,10 +138,7 @@ def main(argv=None) -> dict:
           "(target on a GPU: <= 25 ms)")
     if "compile" in result:
         print(f"torch.compile: {result['compile']}")
-    from einet.io import write_json
-
-    write_json(args.out, result)
-    print(f"written {args.out} in {result['seconds']:.0f} s")
+    print(f"written {save('gpu_check', result, args.out)} in {result['seconds']:.0f} s")
     return result
 
 

@@ -21,16 +21,13 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
-from preprocess_end_to_end import nuscenes_size_world  # noqa: E402
+from harness import print_table, save
+from preprocess_end_to_end import nuscenes_size_world
 
 
 def reference_images(source, token: str, size):
@@ -39,8 +36,8 @@ def reference_images(source, token: str, size):
     import torch
     from PIL import Image
 
-    from einet.data.images import IMAGENET_MEAN, IMAGENET_STD
     from einet.nuscenes import read_image
+    from einet.spec import IMAGENET_MEAN, IMAGENET_STD
 
     frame = source.frames[token]
     views = [np.asarray(Image.fromarray(read_image(source.reader.path(c))).resize((size.width, size.height),
@@ -124,9 +121,10 @@ def tuples_per_second(world: Path, cache: Path, n: int) -> tuple[list, dict, dic
 def data_wait(work: Path) -> dict:
     """log.csv's data_wait of one epoch of EINet's CPU preset with 0 and 2 workers on the tiny world."""
     from einet.cli import main
+    from einet.runs import RunData
     from einet.synth import generate
     from einet.train.config import TrainConfig
-    from einet.train.loop import train
+    from einet.train.trainer import train
 
     world, split, cache = work / "tiny", work / "tiny-split", work / "tiny-cache"
     generate(world, "tiny", seed=0, workers=2, progress=False)
@@ -137,7 +135,7 @@ def data_wait(work: Path) -> dict:
     for workers in (0, 2):
         cfg = TrainConfig(model="einet", preset="cpu", epochs=1, lr=1e-4, validate=False, workers=workers)
         run = work / f"run-{workers}"
-        train(world, "v1.0-trainval", split, cache, run, cfg, progress=False)
+        train(RunData(world, "v1.0-trainval", split, cache), run, cfg, progress=False)
         with open(run / "log.csv") as f:
             row = list(csv.DictReader(f))[-1]
         out[workers] = {"data_wait": float(row["data_wait"]), "seconds": float(row["seconds"])}

@@ -13,13 +13,10 @@ hardly depends on the map's size at these sizes (benchmarks/map_scale.py measure
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import torch
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
+from harness import print_table, save
 
 STAGES = ("decode", "preprocess", "model", "search", "total")
 
@@ -27,12 +24,13 @@ STAGES = ("decode", "preprocess", "model", "search", "total")
 def measure(world: Path, work: Path, name: str, preset: str, map_scenes: list[str], scene: str) -> dict:
     from einet.models import model_class
     from einet.nuscenes import NuScenesReader
-    from einet.online import PlaceRecognizer
+    from einet.online import FrameSelection, PlaceRecognizer
     from einet.online.localize import localize_scene
 
     overrides = {"pretrained": False} if model_class(name).pretrainable else {}
     recognizer = PlaceRecognizer.from_model(name, preset, **overrides)
-    place_map = recognizer.build_map(world, "v1.0-trainval", work / f"map-{name}-{preset}", scenes=map_scenes)
+    place_map = recognizer.build_map(world, "v1.0-trainval", work / f"map-{name}-{preset}",
+                                     FrameSelection(scenes=map_scenes))
     result = localize_scene(recognizer, place_map, NuScenesReader(world, "v1.0-trainval"), scene)
     params = sum(p.numel() for p in recognizer.model.parameters()) / 1e6
     return {"model": name, "preset": preset, "parameters_M": params, "frames": result["frames"],

@@ -8,7 +8,7 @@ each place is visited `visits` times with per-visit noise; a query is a random m
 about its own norm added (then renormalised), far enough from its source that each query has several
 near-equal neighbours (the other visits, the next places along the road): the hard case for recall@1 against
 exact search. The script prints the ratio of the second to the first neighbour's
-distance, for these and, when the learning benchmark's runs exist, for trained OverlapTransformer
+distance, for these and, when the learning study's runs exist, for trained OverlapTransformer
 descriptors: an easier synthetic set would show a larger ratio.
 
     python benchmarks/map_scale.py [--sizes 1e4,1e5,1e6] [--queries 200] [--work /tmp/map_scale]
@@ -21,15 +21,12 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import sys
 import time
 from pathlib import Path
 
 import faiss
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
+from harness import print_table, save
 
 DIM, INTRINSIC = 256, 32
 
@@ -68,11 +65,14 @@ def neighbour_ratio(database: np.ndarray, queries: np.ndarray) -> float:
 
 
 def trained_ratio() -> float | None:
-    """The same ratio for trained OT descriptors of the learning benchmark (database vs test queries)."""
-    found = sorted(Path("data/learning/runs/ot").glob("seed*/eval-test/descriptors.npz"))
-    if not found:
+    """The same ratio for trained OT descriptors of the learning study (database vs test queries)."""
+    from einet.experiments.learning.workspace import LearningWorkspace
+    from einet.runs import Run
+
+    found = Run(LearningWorkspace(Path("data/learning")).run("ot", 0)).eval_dir("test") / "descriptors.npz"
+    if not found.is_file():
         return None
-    with np.load(found[0]) as data:
+    with np.load(found) as data:
         vectors = data["descriptors"]
     rng = np.random.default_rng(0)
     pick = rng.permutation(len(vectors))

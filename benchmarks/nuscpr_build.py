@@ -4,7 +4,7 @@ Both schemes, all four locations, on the trainval-scale metadata-only synthetic 
 keyframes). The reference re-implements `split_dataset.py` + `select_pos_neg_samples_by_dis.py` the way the
 released scripts work: the greedy database refits a nearest-neighbour index for every frame, ground truth
 and positives come from radius queries, negatives from a set difference per query. It checks that the
-database, the query sets and the ground truth are identical. Targets (issue 4): whole build <= 10 s here,
+database, the query sets and the ground truth are identical. Targets: whole build <= 10 s here,
 >= 100x faster than the reference.
 
     python benchmarks/nuscpr_build.py [--dataroot DIR]
@@ -13,16 +13,13 @@ database, the query sets and the ground truth are identical. Targets (issue 4): 
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from harness import dataroot_or_world, print_table, save
 from scipy.spatial import cKDTree
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import dataroot_or_world, print_table, save  # noqa: E402
 
 
 def reference_supervised(frames, threshold: float, interval=1.0, radius=9.0, negative=18.0):

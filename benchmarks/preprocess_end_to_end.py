@@ -14,15 +14,12 @@ two versions of the code can be timed on the same files).
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
+from harness import print_table, save
 
 
 def nuscenes_size_world(out: Path) -> Path:

@@ -1,7 +1,7 @@
 """Load a trainval-scale table set with einet's reader and with nuscenes-devkit's NuScenes().
 
 Each loader runs in a fresh process (best of --repeat), timing from the import to a usable index and
-reading the process's peak resident memory. Target (issue 2): at least 3x faster, at most 1/3 the memory.
+reading the process's peak resident memory. Target: at least 3x faster, at most 1/3 the memory.
 
     python benchmarks/reader_vs_devkit.py [--dataroot DIR]   # default: generates the metadata-only world
 """
@@ -9,11 +9,8 @@ reading the process's peak resident memory. Target (issue 2): at least 3x faster
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import dataroot_or_world, measure_in_subprocess, print_table, save  # noqa: E402
+from harness import dataroot_or_world, measure_in_subprocess, print_table, save
 
 _TEMPLATE = """
 import json, resource, time

@@ -11,15 +11,11 @@ and the generation time of the presets.
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
+from harness import print_table, save
 
 
 def ray_throughput(n_rays: int = 2_000_000) -> dict:

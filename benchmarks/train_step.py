@@ -3,7 +3,7 @@ paper's batch (1 query + 2 positives + 4 negatives = 7 frames), the model's own 
 
 Random inputs of the shapes each model reads (`einet.models.summary.example_batch`); the median of --repeat
 steps after one untimed step. A model with a warm-up stage (EINet) gets a second row: one step of it, on
-one frame (`einet train --warmup-steps`). What the learning benchmark's budgets are sized from.
+one frame (`einet train --warmup-steps`). What the learning study's budgets are sized from.
 
     python benchmarks/train_step.py [--models ot,lcpr,einet] [--presets tiny,cpu] [--repeat 5]
 """
@@ -11,15 +11,11 @@ one frame (`einet train --warmup-steps`). What the learning benchmark's budgets 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
+from harness import print_table, save
 
 
 def step_times(name: str, preset: str, repeat: int, warmup: bool = False) -> dict:

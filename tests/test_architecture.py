@@ -1,4 +1,5 @@
-"""The package structure: no import cycle between einet's packages, and no pointer outside the repository."""
+"""The package structure: which of einet's packages may import which (an explicit table, so that layering
+cannot erode unseen), no import cycle, short functions, and no pointer outside the repository."""
 
 import ast
 from pathlib import Path
@@ -6,49 +7,106 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "src" / "einet"
 
+BASE = {"errors"}  # every module may raise einet's errors
+# package or top-level module -> what it may import (docs/architecture.md shows the same table).
+ALLOWED = {
+    "errors": set(),
+    "machine": BASE,
+    "geometry": BASE,
+    "io": BASE,
+    "spec": BASE | {"geometry"},
+    "nuscenes": BASE | {"geometry", "io"},
+    "synth": BASE | {"geometry", "io", "machine", "nuscenes"},
+    "benchmark": BASE | {"io", "nuscenes"},
+    "preprocess": BASE | {"benchmark", "geometry", "io", "machine", "nuscenes", "spec"},
+    "models": BASE | {"geometry", "spec"},
+    "data": BASE | {"machine", "nuscenes", "preprocess", "spec"},
+    "runs": BASE | {"benchmark", "data", "io", "models", "nuscenes", "preprocess", "spec"},
+    "train": BASE | {"benchmark", "data", "io", "models", "nuscenes", "runs", "spec"},
+    "evaluate": BASE | {"benchmark", "data", "io", "models", "nuscenes", "runs", "spec"},
+    "online": BASE | {"data", "io", "models", "nuscenes", "preprocess", "runs", "spec"},
+    "report": BASE | {"geometry", "io", "models", "nuscenes", "preprocess", "spec"},
+    "experiments": BASE | {"benchmark", "data", "evaluate", "io", "machine", "models", "nuscenes", "preprocess",
+                           "report", "runs", "spec", "synth", "train"},
+    "cli": BASE | {"benchmark", "data", "evaluate", "experiments", "io", "machine", "models", "nuscenes", "online",
+                   "preprocess", "report", "runs", "spec", "synth", "train"},
+    "__main__": {"cli"},
+    "__init__": {"online"},  # einet.PlaceRecognizer etc., imported on first use
+}
+
+
+def _node(parts: tuple[str, ...]) -> str:
+    """The package (or top-level module) a file under src/einet belongs to."""
+    return parts[0][:-3] if len(parts) == 1 else parts[0]
+
+
+def _exists(name: str) -> bool:
+    return (PACKAGE / name).is_dir() or (PACKAGE / f"{name}.py").is_file()
+
 
 def package_imports() -> dict[str, set[str]]:
-    """einet sub-package -> the other sub-packages it imports (relative and absolute imports alike)."""
+    """einet package or top-level module -> the others it imports (relative and absolute imports alike)."""
     edges: dict[str, set[str]] = {}
     for path in PACKAGE.rglob("*.py"):
         parts = path.relative_to(PACKAGE).parts
-        if len(parts) == 1:
-            continue  # einet/__init__.py, __main__.py, errors.py: the top, not a package
-        here = parts[0]
+        here = _node(parts)
         for node in ast.walk(ast.parse(path.read_text())):
             targets = []
             if isinstance(node, ast.ImportFrom) and node.level:
-                base = list(parts[:-1])[: len(parts) - node.level]
-                targets = [(base + (node.module or "").split("."))[0:1]]
-                if not node.module and len(base) == 0:
-                    targets = [[alias.name] for alias in node.names]
+                full = list(parts[:-1])[: max(0, len(parts) - node.level)] + (node.module or "").split(".")
+                full = [p for p in full if p]
+                targets = full[:1] or [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("einet."):
-                targets = [node.module.split(".")[1:2]]
+                targets = node.module.split(".")[1:2]
             elif isinstance(node, ast.Import):
-                targets = [a.name.split(".")[1:2] for a in node.names if a.name.startswith("einet.")]
-            for t in targets:
-                if t and t[0] and t[0] != here and (PACKAGE / t[0]).is_dir():
-                    edges.setdefault(here, set()).add(t[0])
+                targets = [a.name.split(".")[1] for a in node.names if a.name.startswith("einet.")]
+            edges.setdefault(here, set()).update(t for t in targets if t != here and _exists(t))
     return edges
 
 
-def test_the_package_import_graph_has_no_cycle():
+def test_every_import_between_packages_is_in_the_table():
     edges = package_imports()
     assert edges["preprocess"] >= {"geometry", "nuscenes"}  # the scan sees real imports
+    assert set(edges) == set(ALLOWED), f"packages without a row, or rows without a package: {set(edges) ^ set(ALLOWED)}"
+    breaks = {f"{here} -> {there}" for here, theirs in edges.items() for there in theirs - ALLOWED[here]}
+    assert not breaks, f"imports the layering does not allow: {sorted(breaks)}"
+
+
+def test_the_table_has_no_cycle():
+    """Each package can be read and tested with only the ones below it."""
     state: dict[str, str] = {}
 
     def visit(node, path):
         state[node] = "open"
-        for nxt in sorted(edges.get(node, ())):
+        for nxt in sorted(ALLOWED[node]):
             if state.get(nxt) == "open":
                 raise AssertionError("import cycle: " + " -> ".join(path[path.index(nxt):] + [nxt]))
             if nxt not in state:
                 visit(nxt, path + [nxt])
         state[node] = "done"
 
-    for node in sorted(edges):
+    for node in sorted(ALLOWED):
         if node not in state:
             visit(node, [node])
+
+
+MAX_LINES, MAX_PARAMETERS = 60, 8
+
+
+def test_no_function_is_over_60_lines_or_8_parameters():
+    offenders = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                continue
+            a = node.args
+            names = [p.arg for p in [*a.posonlyargs, *a.args, *a.kwonlyargs, a.vararg, a.kwarg] if p]
+            params = len([n for n in names if n not in ("self", "cls")])
+            lines = node.end_lineno - node.lineno + 1
+            if lines > MAX_LINES or params > MAX_PARAMETERS:
+                offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}: {lines} lines, {params} "
+                                 "parameters")
+    assert not offenders, offenders
 
 
 def test_no_file_points_outside_the_repository():

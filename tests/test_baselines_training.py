@@ -6,11 +6,12 @@ import random
 import pytest
 import torch
 
+from einet.benchmark import training_tuples
 from einet.cli import main
-from einet.data import CachedFrames, training_tuples
+from einet.data import CachedFrames
 from einet.models import create_model
 from einet.nuscenes import NuScenesReader
-from einet.train.loop import initialise
+from einet.train.initialise import initialise
 
 from .conftest import MARGIN_SEEDS, MARGIN_THREADS, torch_threads
 from .test_models import BASELINES

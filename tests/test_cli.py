@@ -16,10 +16,14 @@ def test_help_and_version(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["--version"])
     assert exit_.value.code == 0 and __version__ in capsys.readouterr().out
-    for cmd in (["synth", "--help"], ["benchmark", "build", "--help"], ["show", "--help"]):
-        with pytest.raises(SystemExit):
+    for cmd, options in ((["synth", "--help"], ("--out", "--preset", "--workers")),
+                         (["benchmark", "build", "--help"], ("--dataroot", "--protocol", "--positives")),
+                         (["show", "--help"], ("--token", "--out"))):
+        with pytest.raises(SystemExit) as exit_:
             main(cmd)
-        assert "--" in capsys.readouterr().out
+        out = capsys.readouterr().out
+        assert exit_.value.code == 0 and out.startswith(f"usage: einet {' '.join(cmd[:-1])}")
+        assert all(option in out for option in options), (cmd, out)
 
 
 def test_bad_dataroot_exits_2_with_the_path(tmp_path, capsys):
@@ -42,7 +46,7 @@ def test_benchmark_build_stats_evaluate(tables_world, tmp_path, capsys):
                  "--out", str(split)]) == 0
     assert "| boston-seaport |" in capsys.readouterr().out
     png = tmp_path / "map.png"
-    assert main(["benchmark", "stats", "--split", str(split), "--png", str(png)]) == 0
+    assert main(["benchmark", "stats", "--split", str(split), "--out", str(png)]) == 0
     assert png.stat().st_size > 10000
     # An oracle descriptor (the true position) finds the place; noise makes it worse, never better.
     reader = NuScenesReader(tables_world)

@@ -90,3 +90,59 @@ def test_model_overrides_are_parsed_and_checked():
         parse_overrides(["column_pool"])
     with pytest.raises(EINetError, match=r"unknown EINet config key\(s\) \['colum_pool'\]"):
         create_model("einet", preset="tiny", **parse_overrides(["colum_pool=2"]))
+
+
+def _options(action) -> list[str]:
+    return [o for o in action.option_strings if o.startswith("--")]
+
+
+def every_action():
+    for path, parser in subcommand_parsers(build_parser()):
+        for action in parser._actions:
+            if not isinstance(action, argparse._SubParsersAction | argparse._HelpAction):
+                yield " ".join(path), action
+
+
+def test_one_vocabulary_over_every_subcommand():
+    """The same word for the same thing everywhere (docs/architecture.md, "The command line")."""
+    broken = []
+    for where, action in every_action():
+        names = _options(action)
+        if not names:  # positionals: only `einet model summary NAME`
+            if (where, action.dest) != ("model summary", "name"):
+                broken.append(f"{where}: positional {action.dest}")
+            continue
+        name = names[0]
+        rules = {
+            "a query set is --queries": action.dest == "query_set" and name != "--queries",
+            "KEY=VALUE config changes are --override": action.metavar == "KEY=VALUE" and name not in (
+                "--override", "--index-option"),
+            "a map folder is --map": action.dest == "map" and name != "--map",
+            "outputs are --out": name in ("--png", "--output", "--dir", "--set"),
+            "--workers defaults to -1": name == "--workers" and action.default != -1,
+            # argparse shows an option's value as its field's name unless told otherwise (--positives N_POSITIVES)
+            "no field name for a value": action.nargs != 0 and not action.choices and action.metavar is None
+            and action.dest != name[2:].replace("-", "_"),
+        }
+        broken += [f"{where} {name}: {rule}" for rule, bad in rules.items() if bad]
+    assert not broken, broken
+
+
+def test_help_says_each_default_once_and_presets_come_from_the_registry(capsys):
+    from einet.models import list_models, model_class
+
+    presets = {p for m in list_models() for p in model_class(m).presets}
+    for where, action in every_action():
+        text = action.help % {} if action.help and "%" not in str(action.help) else str(action.help)
+        assert text.count("default") <= 1, f"{where} {action.option_strings}: {text}"
+        if action.dest == "preset" and where != "synth":  # synth's presets are worlds
+            assert all(p in text for p in presets) and "einet" in text, f"{where}: {text}"
+
+
+def test_the_same_option_has_the_same_default_everywhere():
+    defaults: dict[str, set] = {}
+    for _, action in every_action():
+        for name in _options(action):
+            defaults.setdefault(name, set()).add(repr(action.default))
+    for name in ("--workers", "--validate", "--quiet", "--seed", "--epochs", "--lr"):
+        assert len(defaults.get(name, ())) <= 1, f"{name}: defaults {defaults[name]}"

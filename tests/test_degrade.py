@@ -7,7 +7,7 @@ import torch
 from einet.data import CachedFrames
 from einet.errors import EINetError
 from einet.evaluate.degrade import DegradedFrames, degrade, parse_degradations
-from einet.evaluate.run import evaluate_model
+from einet.evaluate.run import Evaluation, evaluate_model
 from einet.models import create_model
 from einet.nuscenes import NuScenesReader
 
@@ -58,9 +58,9 @@ def test_evaluation_with_a_degraded_query_set(tiny_train_inputs, tmp_path):
     world, split, cache = tiny_train_inputs
     loader = CachedFrames(NuScenesReader(world, "v1.0-trainval"), cache)
     model = create_model("handcrafted_fusion")
-    clean = evaluate_model(model, "handcrafted_fusion", loader, split, tmp_path / "clean", figure=False)
-    blind = evaluate_model(model, "handcrafted_fusion", loader, split, tmp_path / "blind", figure=False,
-                           degrade="no-cameras")
+    clean = evaluate_model(model, "handcrafted_fusion", loader, split, tmp_path / "clean", Evaluation(figure=False))
+    blind = evaluate_model(model, "handcrafted_fusion", loader, split, tmp_path / "blind",
+                           Evaluation(figure=False, degrade="no-cameras"))
     assert blind["degrade"] == "no-cameras"
     assert all(0 <= v <= 100 for v in blind["locations"]["boston-seaport"]["recall_at"].values())
     vectors = {}

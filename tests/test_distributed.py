@@ -13,12 +13,13 @@ def _rank(rank: int, world: int, port: int, inputs, out: str) -> None:
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), RANK=str(rank), LOCAL_RANK=str(rank),
                       WORLD_SIZE=str(world))
     torch.set_num_threads(1)
-    from einet.train.loop import train
+    from einet.runs import RunData
+    from einet.train.trainer import train
 
     world_root, split, cache = inputs
     cfg = TrainConfig(model="ot", preset="tiny", epochs=1, lr=1e-3, steps_per_epoch=4, validate=False, device="cpu",
                       workers=1)  # each rank's share of the steps read by a loading process of its own
-    model = train(world_root, "v1.0-trainval", split, cache, f"{out}/run", cfg, progress=False)["model"]
+    model = train(RunData(world_root, "v1.0-trainval", split, cache), f"{out}/run", cfg, progress=False)["model"]
     save_file({k: v.contiguous() for k, v in model.state_dict().items()}, f"{out}/rank{rank}.safetensors")
     torch.distributed.destroy_process_group()
 

@@ -5,7 +5,8 @@ import random
 import pytest
 import torch
 
-from einet.data import CachedFrames, training_tuples
+from einet.benchmark import training_tuples
+from einet.data import CachedFrames
 from einet.models import create_model
 from einet.models.einet.loss import einet_loss
 from einet.nuscenes import NuScenesReader

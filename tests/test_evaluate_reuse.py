@@ -7,7 +7,7 @@ import einet.evaluate.run as run_module
 from einet.benchmark.evaluate import load_descriptors
 from einet.benchmark.files import load_set
 from einet.data import CachedFrames
-from einet.evaluate.run import evaluate_model
+from einet.evaluate.run import Evaluation, evaluate_model
 from einet.models import create_model
 from einet.nuscenes import NuScenesReader
 
@@ -25,15 +25,15 @@ def test_validation_after_test_describes_only_the_validation_queries(tiny_train_
         return real_describe(model, loader, tokens, *args, **kwargs)
 
     monkeypatch.setattr(run_module, "describe", counting_describe)
-    evaluate_model(model, "ot", loader, split, tmp_path / "test", "test", figure=False)
+    evaluate_model(model, "ot", loader, split, tmp_path / "test", Evaluation("test", figure=False))
     known = load_descriptors(tmp_path / "test" / "descriptors.npz")
     described.clear()
-    reused = evaluate_model(model, "ot", loader, split, tmp_path / "val", "val", figure=False, known=known)
+    reused = evaluate_model(model, "ot", loader, split, tmp_path / "val", Evaluation("val", figure=False), known=known)
     database, val = (load_set(split, "boston-seaport", s).tokens for s in ("database", "val"))
     assert len(val) and sorted(described) == sorted(set(val) - set(known))  # the database was not described again
     assert set(database) <= set(known)
 
-    fresh = evaluate_model(model, "ot", loader, split, tmp_path / "val-fresh", "val", figure=False)
+    fresh = evaluate_model(model, "ot", loader, split, tmp_path / "val-fresh", Evaluation("val", figure=False))
     assert reused["locations"] == fresh["locations"]
     a, b = (load_descriptors(tmp_path / name / "descriptors.npz") for name in ("val", "val-fresh"))
     # Equal up to float rounding: a batch of other frames changes the order of a few reductions.

@@ -11,8 +11,8 @@ from einet.cli import main
 from einet.errors import EINetError
 from einet.experiments import ExperimentConfig, run_experiments
 from einet.experiments.demo import DEMO, DEMO_WORLD, run_demo
+from einet.runs import Run
 from einet.train.config import TrainConfig
-from einet.train.loop import run_info
 
 ONE_STEP = dict(preset="tiny", train=TrainConfig(epochs=1, steps_per_epoch=1, lr=1e-4, validate=False))
 
@@ -48,7 +48,7 @@ def test_every_table_is_written(tiny_world, tmp_path, monkeypatch):
     assert run.stat().st_mtime_ns == stamp and floor.stat().st_mtime_ns == floor_stamp
     assert again["results"]["I"]["ot"]["locations"] == result["results"]["I"]["ot"]["locations"]
     # Scores of a training-free model are recomputed once the models' code has changed.
-    monkeypatch.setattr("einet.experiments.runs.code_fingerprint", lambda: "changed")
+    monkeypatch.setattr("einet.experiments.scores.code_fingerprint", lambda: "changed")
     run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
     assert floor.stat().st_mtime_ns != floor_stamp and json.loads(floor.read_text())["model_code"] == "changed"
     # A run trained on an earlier version of a split the workspace has since rebuilt is trained again.
@@ -58,13 +58,15 @@ def test_every_table_is_written(tiny_world, tmp_path, monkeypatch):
     meta_path.write_text(json.dumps({**meta, "split_sha256": "0" * 64}))
     run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
     assert run.stat().st_mtime_ns != stamp and json.loads(meta_path.read_text())["split_sha256"] == current
-    # A run made before a training setting existed counts it at its default, and is reused as it is.
+    # A run of another run format is refused (and kept), never guessed at.
     meta = json.loads(meta_path.read_text())
-    meta["train"] = {k: v for k, v in meta["train"].items() if not k.startswith(("negatives", "mine_"))}
+    meta_path.write_text(json.dumps({k: v for k, v in meta.items() if k != "format"}))
+    with pytest.raises(EINetError, match="run format 'einet-run/1', this einet reads 'einet-run/2'"):
+        run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
     meta_path.write_text(json.dumps(meta))
     stamp = run.stat().st_mtime_ns
     run_experiments(tiny_world, "v1.0-trainval", root, replace(cfg, tables=("I",)), progress=False)
-    assert run.stat().st_mtime_ns == stamp
+    assert run.stat().st_mtime_ns == stamp  # reused as it is
     # Changed settings for an existing run are refused instead of silently mixing them.
     with pytest.raises(EINetError, match="trained with other settings"):
         faster = replace(cfg.train, lr=1e-3)
@@ -102,8 +104,8 @@ def test_demo_pipeline_and_its_reuse(tmp_path, capsys):
     assert rows[1:5] == ["ot", "lcpr", "einet", "einet (untrained)"]
     assert {"scan_context_lidar", "colour_layout_camera", "handcrafted_fusion"} <= set(rows)
     runs = tmp_path / "demo" / "report" / "runs" / "supervised"
-    assert {m: run_info(runs / m)["train"]["preset"] for m in ("ot", "lcpr", "einet")} == {
-        "ot": "tiny", "lcpr": "cpu", "einet": "cpu"}  # the fusion models at the learning benchmark's presets
+    assert {m: Run(runs / m).info()["train"]["preset"] for m in ("ot", "lcpr", "einet")} == {
+        "ot": "tiny", "lcpr": "cpu", "einet": "cpu"}  # the fusion models at the learning study's presets
     second = run_demo(tmp_path / "demo", workers=2, progress=False, cfg=cfg, world_preset="tiny")
     assert second["results"]["I"]["einet"]["locations"] == first["results"]["I"]["einet"]["locations"]
 

@@ -168,7 +168,7 @@ def test_show_refuses_keyframe_numbers_it_does_not_have(micro_world, tmp_path, c
     assert not (tmp_path / "x.png").exists()
 
 
-# 4. Garbage that used to be accepted.
+# 4. Garbage: descriptor files and option values that cannot be right.
 
 def _descriptor_files(folder: Path, tokens: list[str]) -> dict[str, tuple[Path, str]]:
     n = len(tokens)
@@ -219,7 +219,7 @@ def test_pickled_payloads_are_never_loaded(split, cache, tmp_path, capsys):
     np.savez(frame_path(cache, token), **record)
 
 
-def test_an_empty_scan_is_refused(micro_world, tmp_path):
+def test_an_empty_scan_is_refused(tmp_path):
     from einet.errors import SensorFileError
     from einet.nuscenes import read_lidar
 

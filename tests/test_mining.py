@@ -10,10 +10,10 @@ from einet.data import CachedFrames
 from einet.errors import EINetError
 from einet.models import create_model
 from einet.nuscenes import NuScenesReader
+from einet.runs import RunData, describe
 from einet.train.config import TrainConfig
-from einet.train.descriptors import describe
-from einet.train.loop import train
 from einet.train.mining import NegativeMiner
+from einet.train.trainer import train
 
 LOCATION = "boston-seaport"
 
@@ -52,18 +52,19 @@ def test_mined_negatives_are_beyond_the_negative_distance_and_nearest_in_descrip
 
 def test_mined_training_resumes_exactly(tiny_train_inputs, tmp_path):
     world, split, cache = tiny_train_inputs
+    data = RunData(world, "v1.0-trainval", split, cache)
 
     def run(out, epochs, resume=False):
         cfg = TrainConfig(model="ot", preset="tiny", epochs=epochs, lr=1e-4, steps_per_epoch=3, validate=False,
                           negatives="mined", mine_candidates=30, mine_hardest=6)
-        return train(world, "v1.0-trainval", split, cache, out, cfg, resume=resume, progress=False)
+        return train(data, out, cfg, resume=resume, progress=False)
 
     straight = run(tmp_path / "a", 2)["model"].state_dict()
     run(tmp_path / "b", 1)
     resumed = run(tmp_path / "b", 2, resume=True)["model"].state_dict()
     assert all(torch.equal(straight[k], resumed[k]) for k in straight)
     fixed = TrainConfig(model="ot", preset="tiny", epochs=2, lr=1e-4, steps_per_epoch=3, validate=False)
-    other = train(world, "v1.0-trainval", split, cache, tmp_path / "c", fixed, progress=False)["model"].state_dict()
+    other = train(data, tmp_path / "c", fixed, progress=False)["model"].state_dict()
     assert not all(torch.equal(straight[k], other[k]) for k in straight)  # the mined negatives were used
 
 

@@ -24,7 +24,7 @@ def tiny(name):
 
 def test_registry_holds_the_paper_methods():
     assert set(BASELINES + ["einet", "einet_rl", "einet_rc"]) <= set(list_models())
-    assert {"einet", "einet_rl", "einet_rc", "lcpr"} <= set(CPU_PRESETS)  # the learning benchmark's models
+    assert {"einet", "einet_rl", "einet_rc", "lcpr"} <= set(CPU_PRESETS)  # the learning study's models
 
 
 CPU_PRESETS = [name for name in list_models() if "cpu" in model_class(name).presets]
@@ -48,8 +48,12 @@ def test_forward_backward_shape_and_norm(name, preset):
     loss = model.training_loss(out, batch, 2, 4, torch.Generator().manual_seed(0))["total"]
     assert torch.isfinite(loss)
     loss.backward()
-    grads = [p.grad for p in model.parameters() if p.requires_grad]
-    assert sum(g is not None and bool(g.abs().sum() > 0) for g in grads) > 0.5 * len(grads)
+    # The loss reaches every trainable parameter, and every top-level module learns from it.
+    unreached = [n for n, p in model.named_parameters() if p.requires_grad and p.grad is None]
+    assert not unreached, unreached
+    still = [name for name, child in model.named_children() if any(p.requires_grad for p in child.parameters())
+             and not any(p.grad.abs().sum() > 0 for p in child.parameters() if p.requires_grad)]
+    assert not still, still
 
 
 @pytest.mark.parametrize("name,key", [("ot", "lidar_range"), ("cvtnet", "range_bev")])

@@ -10,8 +10,8 @@ from einet.cli import main
 from einet.data import CachedFrames
 from einet.errors import EINetError
 from einet.nuscenes import NuScenesReader
-from einet.online import PlaceMap, PlaceRecognizer
-from einet.train.descriptors import describe
+from einet.online import FrameSelection, PlaceMap, PlaceRecognizer
+from einet.runs import describe
 
 VERSION = "v1.0-trainval"
 LOCATION = "boston-seaport"
@@ -31,7 +31,8 @@ def ot():
 def ot_map(world, ot, tmp_path_factory):
     root, split, _ = world
     tokens = load_set(split, LOCATION, "database").tokens[:120]
-    return ot.build_map(root, VERSION, tmp_path_factory.mktemp("maps") / "ot", tokens=list(tokens), progress=False)
+    out = tmp_path_factory.mktemp("maps") / "ot"
+    return ot.build_map(root, VERSION, out, FrameSelection(tokens=list(tokens)), progress=False)
 
 
 def test_live_inputs_equal_the_cache_and_the_map_answers_like_brute_force(world, ot, ot_map):
@@ -55,7 +56,7 @@ def test_live_inputs_equal_the_cache_and_the_map_answers_like_brute_force(world,
 def test_other_indexes_agree_with_exact_search(world, ot, ot_map, tmp_path, kind):
     root, split, _ = world
     tokens = [t.decode() for t in ot_map.tokens]
-    other = ot.build_map(root, VERSION, tmp_path / kind, tokens=tokens, index=kind, progress=False)
+    other = ot.build_map(root, VERSION, tmp_path / kind, FrameSelection(tokens=tokens), index=kind, progress=False)
     np.testing.assert_array_equal(np.asarray(other.descriptors), np.asarray(ot_map.descriptors))
     queries = np.asarray(ot_map.descriptors[::7]) + 0.01
     exact = [[m.row for m in ms] for ms in ot_map.search(queries, 5)]
@@ -70,9 +71,9 @@ def test_other_indexes_agree_with_exact_search(world, ot, ot_map, tmp_path, kind
 def test_extend_is_incremental_and_atomic(world, ot, tmp_path, monkeypatch):
     root, split, _ = world
     tokens = list(load_set(split, LOCATION, "database").tokens[:60])
-    whole = ot.build_map(root, VERSION, tmp_path / "whole", tokens=tokens, index="hnsw", progress=False)
-    part = ot.build_map(root, VERSION, tmp_path / "part", tokens=tokens[:40], index="hnsw", progress=False)
-    grown = ot.extend(tmp_path / "part", root, VERSION, tokens=tokens, progress=False)
+    whole = ot.build_map(root, VERSION, tmp_path / "whole", FrameSelection(tokens=tokens), "hnsw", progress=False)
+    part = ot.build_map(root, VERSION, tmp_path / "part", FrameSelection(tokens=tokens[:40]), "hnsw", progress=False)
+    grown = ot.extend(tmp_path / "part", root, VERSION, FrameSelection(tokens=tokens), progress=False)
     assert len(grown) == 60 and [t for t in grown.tokens] == [t for t in whole.tokens]
     np.testing.assert_allclose(np.asarray(grown.descriptors), np.asarray(whole.descriptors), atol=1e-6)
     assert grown.manifest["generation"] != part.manifest["generation"]
@@ -86,7 +87,7 @@ def test_extend_is_incremental_and_atomic(world, ot, tmp_path, monkeypatch):
     monkeypatch.setattr(index.FaissBackend, "add", crash)
     more = list(load_set(split, LOCATION, "database").tokens[60:70])
     with pytest.raises(KeyboardInterrupt):
-        ot.extend(tmp_path / "part", root, VERSION, tokens=more, progress=False)
+        ot.extend(tmp_path / "part", root, VERSION, FrameSelection(tokens=more), progress=False)
     monkeypatch.undo()
     again = PlaceMap.open(tmp_path / "part")  # the previous map, intact and verified
     assert len(again) == 60 and again.manifest["generation"] == grown.manifest["generation"]
@@ -119,9 +120,9 @@ def test_bad_maps_are_refused_naming_the_problem(world, ot, ot_map, tmp_path):
     with pytest.raises(EINetError, match="manifest.json: edited"):
         PlaceMap.open(copy)
     with pytest.raises(EINetError, match="no frames selected"):
-        ot.build_map(root, VERSION, tmp_path / "empty", tokens=[], progress=False)
+        ot.build_map(root, VERSION, tmp_path / "empty", FrameSelection(tokens=[]), progress=False)
     with pytest.raises(EINetError, match="no sample token\\(s\\) \\['nope'\\]"):
-        ot.build_map(root, VERSION, tmp_path / "bad", tokens=["nope"], progress=False)
+        ot.build_map(root, VERSION, tmp_path / "bad", FrameSelection(tokens=["nope"]), progress=False)
     with pytest.raises(EINetError, match="query descriptors are 3-d, the map's 64-d"):
         ot_map.search(np.zeros(3))
 
@@ -150,8 +151,8 @@ def test_cli_map_build_localize_single_and_sequence(world, tmp_path, capsys):
     scenes = sorted({f.scene_name for f in reader.frames()})
     out = tmp_path / "map"
     assert main(["map", "build", "--model", "scan_context_lidar", "--dataroot", str(root), "--scenes",
-                 ",".join(scenes[:8]), "--out", str(out), "--quiet"]) == 0
-    assert main(["map", "info", str(out)]) == 0
+                 ",".join(scenes[:8]), "--map", str(out), "--quiet"]) == 0
+    assert main(["map", "info", "--map", str(out)]) == 0
     assert '"count": 320' in capsys.readouterr().out
     assert main(["localize", "--map", str(out), "--dataroot", str(root), "--scene", scenes[-1], "--sequence", "3",
                  "--compare", "--out", str(tmp_path / "loc"), "--quiet"]) == 0
@@ -189,3 +190,13 @@ def test_sequence_matching_resolves_an_aliased_place():
     assert set(order[:2]) == {10, 40} and order[0] == 10  # a single frame picks the alias first
     row, _ = matcher.best(order, d[order])
     assert row == 40  # the window of the last 4 frames picks the right one
+
+
+def test_a_frame_selection_parses_dates_as_dates_and_refuses_a_lone_name():
+    assert FrameSelection(location="boston-seaport", before="2018-09-01").before == "2018-09-01"
+    for bad in ("2018-9-1", "garbage", "2018-13-45"):  # as text, "2018-9-1" would sort after October
+        with pytest.raises(EINetError, match=f"--before {bad!r}: not a date; write YYYY-MM-DD"):
+            FrameSelection(location="boston-seaport", before=bad)
+    with pytest.raises(EINetError, match="'scenes' takes a list of names, got the string 'scene-0001'"):
+        FrameSelection(scenes="scene-0001")
+    assert FrameSelection(tokens=["a", "b"]).tokens == ("a", "b")

@@ -6,7 +6,8 @@ import pytest
 import torch
 from PIL import Image
 
-from einet.data import CachedFrames, TupleDataset, default_workers, training_tuples
+from einet.benchmark import training_tuples
+from einet.data import CachedFrames, TupleDataset, default_workers
 from einet.data.images import normalise_images
 from einet.data.pipeline import EpochSteps, tuple_loader
 from einet.errors import EINetError

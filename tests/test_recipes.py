@@ -13,7 +13,7 @@ from einet.errors import EINetError
 from einet.models import create_model, list_models, model_class, pretrained_override
 from einet.models.layers.backbones import imagenet_weights_file
 from einet.train.config import TrainConfig
-from einet.train.loop import make_optimizer
+from einet.train.trainer import make_optimizer
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "baselines.md"
 
@@ -109,7 +109,7 @@ def test_experiments_stop_before_any_work_without_the_weights(tiny_world, tmp_pa
     assert code == 2 and "--pretrained none" in capsys.readouterr().err
     assert not out.exists() or not any(out.iterdir())
     code = main(["experiments", "--dataroot", str(tiny_world), "--out", str(out), "--preset", "tiny",
-                 "--set", "no_such_key=1", "--tables", "I", "--quiet"])
+                 "--override", "no_such_key=1", "--tables", "I", "--quiet"])
     assert code == 2 and "no_such_key" in capsys.readouterr().err
 
 
@@ -118,16 +118,16 @@ def test_map_build_takes_the_initialisation_of_a_model(tiny_world, tmp_path, tor
 
     token = NuScenesReader(tiny_world).frames()[0].sample_token
     code = main(["map", "build", "--model", "einet", "--preset", "paper", "--dataroot", str(tiny_world),
-                 "--tokens", token, "--out", str(tmp_path / "paper"), "--quiet"])
+                 "--tokens", token, "--map", str(tmp_path / "paper"), "--quiet"])
     assert code == 2 and "--pretrained none" in capsys.readouterr().err  # the paper preset wants ImageNet
     torch.manual_seed(5)
     weights = tmp_path / "resnet18.pth"
     torch.save(torchvision.models.resnet18(weights=None).state_dict(), weights)
     out = tmp_path / "map"
     assert main(["map", "build", "--model", "lcpr", "--preset", "tiny", "--pretrained", str(weights),
-                 "--dataroot", str(tiny_world), "--tokens", token, "--out", str(out), "--quiet"]) == 0
+                 "--dataroot", str(tiny_world), "--tokens", token, "--map", str(out), "--quiet"]) == 0
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["model"]["overrides"] == {"pretrained": str(weights)}
     code = main(["map", "build", "--run", str(tmp_path / "run"), "--pretrained", "none", "--dataroot",
-                 str(tiny_world), "--tokens", token, "--out", str(tmp_path / "other"), "--quiet"])
+                 str(tiny_world), "--tokens", token, "--map", str(tmp_path / "other"), "--quiet"])
     assert code == 2 and "--pretrained goes with --model" in capsys.readouterr().err

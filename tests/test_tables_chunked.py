@@ -5,6 +5,7 @@ import json
 import msgspec
 import pytest
 
+from einet.errors import DatasetError
 from einet.nuscenes import NuScenesReader, tables
 from einet.nuscenes.tables import ROW_TYPES, load_table
 
@@ -38,7 +39,7 @@ def test_truncated_large_table_is_refused(tmp_path, monkeypatch):
     text = json.dumps(rows, indent=0)
     (tmp_path / "sensor.json").write_text(text[: len(text) * 2 // 3])
     monkeypatch.setattr(tables, "BLOCK_BYTES", 512)
-    with pytest.raises(Exception, match=r"sensor\.json: not valid JSON"):
+    with pytest.raises(DatasetError, match=r"sensor\.json: not valid JSON"):
         load_table(tmp_path, "sensor")
 
 

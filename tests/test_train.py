@@ -5,8 +5,9 @@ import torch
 
 from einet.cli import main
 from einet.errors import EINetError
+from einet.runs import RunData
 from einet.train.config import TrainConfig
-from einet.train.loop import train
+from einet.train.trainer import train
 
 from .conftest import SMALLER_EINET
 
@@ -18,10 +19,14 @@ def inputs(tiny_train_inputs):
     return tiny_train_inputs
 
 
+def _data(inputs, split=None) -> RunData:
+    world, own, cache = inputs
+    return RunData(world, "v1.0-trainval", split or own, cache)
+
+
 def _run(inputs, out, epochs, resume=False, **kw):
-    world, split, cache = inputs
     cfg = TrainConfig(preset="tiny", epochs=epochs, lr=1e-4, steps_per_epoch=2, validate=False, **kw)
-    return train(world, "v1.0-trainval", split, cache, out, cfg, resume=resume, progress=False, **SMALLER)
+    return train(_data(inputs), out, cfg, resume=resume, progress=False, overrides=SMALLER)
 
 
 def test_resume_continues_exactly(inputs, tmp_path):
@@ -38,10 +43,9 @@ def test_foreign_and_damaged_checkpoints_are_refused(inputs, tmp_path):
     _run(inputs, tmp_path / "r", 1)
     with pytest.raises(EINetError, match="already holds checkpoints"):
         _run(inputs, tmp_path / "r", 2)
-    world, split, cache = inputs
     other = TrainConfig(model="einet_rc", preset="tiny", epochs=2, steps_per_epoch=1, validate=False)
     with pytest.raises(EINetError, match="trained with other settings \\(model: 'einet' -> 'einet_rc'"):
-        train(world, "v1.0-trainval", split, cache, tmp_path / "r", other, resume=True, progress=False, **SMALLER)
+        train(_data(inputs), tmp_path / "r", other, resume=True, progress=False, overrides=SMALLER)
     weights = tmp_path / "r" / "checkpoints" / "epoch_001.safetensors"
     weights.write_bytes(weights.read_bytes()[:1000])
     with pytest.raises(EINetError, match="damaged or truncated"):
@@ -54,11 +58,11 @@ def test_resume_on_other_training_tuples_is_refused(inputs, tmp_path):
     world, split, cache = inputs
     _run(inputs, tmp_path / "r", 1)
     other = tmp_path / "split-seed2"  # the same frames, other draws of positives and negatives
-    assert cli(["benchmark", "build", "--dataroot", str(world), "--locations", "boston-seaport", "--seed", "2",
+    assert cli(["benchmark", "build", "--dataroot", str(world), "--locations", "boston-seaport", "--split-seed", "2",
                 "--out", str(other)]) == 0
     cfg = TrainConfig(preset="tiny", epochs=2, lr=1e-4, steps_per_epoch=2, validate=False)
     with pytest.raises(EINetError, match="trained on a split with content sha256 .* but .*split-seed2"):
-        train(world, "v1.0-trainval", other, cache, tmp_path / "r", cfg, resume=True, progress=False, **SMALLER)
+        train(_data(inputs, other), tmp_path / "r", cfg, resume=True, progress=False, overrides=SMALLER)
 
 
 def test_cli_trains_validates_and_refuses_a_cache_of_another_resolution(inputs, tmp_path, capsys):
@@ -70,7 +74,7 @@ def test_cli_trains_validates_and_refuses_a_cache_of_another_resolution(inputs, 
     result = _run(inputs, tmp_path / "v", 1)
     assert result["epochs"][0]["loss"] > 0
     cfg = TrainConfig(preset="tiny", epochs=1, steps_per_epoch=1, validate=True)
-    validated = train(world, "v1.0-trainval", split, cache, tmp_path / "w", cfg, progress=False, **SMALLER)
+    validated = train(_data(inputs), tmp_path / "w", cfg, progress=False, overrides=SMALLER)
     row = validated["epochs"][0]
     assert 0 <= row["val_ar@1"] <= row["val_ar@20"] <= 100
 
@@ -86,7 +90,7 @@ def test_evaluate_a_run_end_to_end(inputs, tmp_path, capsys):
     assert main(["benchmark", "build", "--dataroot", str(world), "--locations", "boston-seaport", "--protocol",
                  "strict", "--out", str(strict)]) == 0
     cfg = TrainConfig(preset="tiny", epochs=1, lr=3e-4, steps_per_epoch=2, validate=False)
-    train(world, "v1.0-trainval", strict, cache, tmp_path / "run", cfg, progress=False, **SMALLER)
+    train(_data(inputs, strict), tmp_path / "run", cfg, progress=False, overrides=SMALLER)
     assert main(["evaluate", "--dataroot", str(world), "--run", str(tmp_path / "run"), "--split", str(strict)]) == 0
     assert "AR@1" in capsys.readouterr().out
     out = tmp_path / "run" / "eval-test"
@@ -114,19 +118,18 @@ def test_split_and_cache_of_other_data_are_refused(inputs, micro_world, tmp_path
                  "--out", str(other)]) == 0
     cfg = TrainConfig(model="ot", preset="tiny", epochs=1, steps_per_epoch=1, validate=False)
     with pytest.raises(EINetError, match=f"split {other} .* and cache {cache} .* come from different data"):
-        train(world, "v1.0-trainval", other, cache, tmp_path / "run", cfg, progress=False)
+        train(_data(inputs, other), tmp_path / "run", cfg, progress=False)
 
 
 def test_checkpoint_of_another_preset_is_refused(inputs, tmp_path):
-    world, split, cache = inputs
     cfg = TrainConfig(model="ot", preset="tiny", epochs=1, steps_per_epoch=1, validate=False)
-    train(world, "v1.0-trainval", split, cache, tmp_path / "run", cfg, progress=False)
+    train(_data(inputs), tmp_path / "run", cfg, progress=False)
     paper = TrainConfig(model="ot", preset="paper", epochs=2, steps_per_epoch=1, validate=False)
     with pytest.raises(EINetError, match="trained with other settings \\(preset: 'tiny' -> 'paper'\\)"):
-        train(world, "v1.0-trainval", split, cache, tmp_path / "run", paper, resume=True, progress=False)
+        train(_data(inputs), tmp_path / "run", paper, resume=True, progress=False)
     # The checkpoint itself names its model and preset too, for whoever loads it (einet evaluate).
     from einet.models import create_model
-    from einet.train.checkpoint import load_checkpoint
+    from einet.runs.checkpoint import load_checkpoint
 
     with pytest.raises(EINetError, match="checkpoint of preset 'tiny', but this run uses 'paper'"):
         load_checkpoint(tmp_path / "run", 1, create_model("ot", preset="paper"),

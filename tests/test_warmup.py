@@ -5,15 +5,17 @@ branch, runs once per run (resume stays exact) and is refused for models without
 import pytest
 import torch
 
-from einet.data import CachedFrames, training_tuples
+from einet.benchmark import training_tuples
+from einet.data import CachedFrames
 from einet.errors import EINetError
 from einet.models import create_model
 from einet.models.einet.pseudo_depth import pseudo_depth_range_image
 from einet.models.losses import depth_loss
 from einet.nuscenes import NuScenesReader
+from einet.runs import RunData
 from einet.spec import FrameRequest
 from einet.train.config import TrainConfig
-from einet.train.loop import train
+from einet.train.trainer import train
 
 from .conftest import MARGIN_SEEDS, MARGIN_THREADS, SMALLER_EINET, torch_threads
 
@@ -50,7 +52,8 @@ def _run(inputs, out, epochs, resume=False, model="einet", warmup_steps=40, lr=1
     cfg = TrainConfig(model=model, preset="tiny", epochs=epochs, lr=lr, steps_per_epoch=1, validate=False,
                       warmup_steps=warmup_steps, seed=seed)
     overrides = SMALLER_EINET if model.startswith("einet") else {}
-    return train(world, "v1.0-trainval", split, cache, out, cfg, resume=resume, progress=False, **overrides)
+    data = RunData(world, "v1.0-trainval", split, cache)
+    return train(data, out, cfg, resume=resume, progress=False, overrides=overrides)
 
 
 def warmed_depth_ratio(inputs, loader, tuples, out, seed: int) -> tuple[float, torch.nn.Module, dict]:

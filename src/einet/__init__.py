@@ -4,8 +4,9 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name: str):
-    """`einet.PlaceRecognizer` and `einet.PlaceMap`, imported on first use (they pull in torch)."""
-    if name in ("PlaceRecognizer", "PlaceMap"):
+    """`einet.PlaceRecognizer`, `einet.PlaceMap` and `einet.FrameSelection`, imported on first use (they pull in
+    torch)."""
+    if name in ("PlaceRecognizer", "PlaceMap", "FrameSelection"):
         from . import online
 
         return getattr(online, name)

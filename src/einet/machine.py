@@ -22,3 +22,9 @@ def default_workers() -> int:
     if not value.isdigit():
         raise EINetError(f"EINET_WORKERS={value!r}: expected a number of loading processes (0 or more)")
     return int(value)
+
+
+def pool_workers() -> int:
+    """$EINET_WORKERS where set, else one process per core this process may use (at most 8): for the pools of
+    `einet synth` and `einet preprocess`, whose parent only waits for them."""
+    return default_workers() if "EINET_WORKERS" in os.environ else min(8, usable_cores())

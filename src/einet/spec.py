@@ -13,6 +13,10 @@ from dataclasses import asdict, dataclass
 from .errors import EINetError
 from .geometry import LIDAR_RANGE_SPEC, RangeImageSpec
 
+# `images` are normalised per channel with ImageNet's statistics (what torchvision's encoders expect).
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
 
 @dataclass(frozen=True)
 class ImageSize:

@@ -2,6 +2,6 @@
 
 from .build import build, build_splits
 from .config import SplitConfig
-from .files import load_manifest, load_set
+from .files import load_manifest, load_set, training_tuples
 
-__all__ = ["build", "build_splits", "SplitConfig", "load_manifest", "load_set"]
+__all__ = ["build", "build_splits", "SplitConfig", "load_manifest", "load_set", "training_tuples"]

@@ -108,3 +108,13 @@ def load_set(split_dir: str | Path, location: str, name: str) -> SplitSet:
     gt = None if rec.ground_truth is None else [np.asarray(g, np.int64) for g in rec.ground_truth]
     return SplitSet(rec.tokens, np.asarray(rec.positions, float).reshape(-1, 3),
                     np.asarray(rec.timestamps, np.int64), gt, rec.positives, rec.negatives)
+
+
+def training_tuples(split_dir: str | Path, location: str | None = None) -> list[list[str]]:
+    """[query, positive..., negative...] token lists of a split's training queries."""
+    manifest = load_manifest(split_dir)
+    out = []
+    for loc in [location] if location else manifest["config"]["locations"]:
+        s = load_set(split_dir, loc, "train")
+        out += [[q, *p, *n] for q, p, n in zip(s.tokens, s.positives, s.negatives)]
+    return out

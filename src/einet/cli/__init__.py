@@ -7,11 +7,25 @@ import sys
 
 from .. import __version__
 from ..errors import EINetError
-from . import benchmark, demo, evaluate, experiments, export, info, model, online, preprocess, show, synth, train
+from . import (
+    benchmark,
+    demo,
+    evaluate,
+    experiments,
+    export,
+    info,
+    model,
+    online,
+    preprocess,
+    show,
+    study,
+    synth,
+    train,
+)
 from .common import infer_version
 
 # Each module exposes `register(subparsers)`, which adds its subcommand and sets `func`.
-COMMANDS = (demo, synth, info, show, benchmark, preprocess, model, train, evaluate, experiments, online, export)
+COMMANDS = (demo, synth, info, show, benchmark, preprocess, model, train, evaluate, experiments, study, online, export)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -23,11 +23,13 @@ SPLIT_HELP = {
     "n_negatives": "negatives per training query",
     "sigma_neg": "self-supervised: keyframes between the positives and the negatives",
     "val_ratio": "share of the queries after the date threshold that validate (the rest test)",
-    "ss_split": "self-supervised test scenes: by date (the paper's text) or a seeded 150/850 draw (released default)",
+    "ss_split": "self-supervised test scenes: by date (the paper's text) or a seeded 150/850 draw (as the released "
+                "scripts do)",
     "ss_date_threshold": "self-supervised: the date threshold in days",
 }
 SPLIT_CHOICES = {"scheme": SCHEMES, "protocol": PROTOCOLS, "ss_split": ("date", "random")}
-SPLIT_NAMES = {"n_positives": "positives", "n_negatives": "negatives"}
+# `--seed` is a training seed everywhere else (default 0); the split's draws default to the released scripts' 1.
+SPLIT_NAMES = {"n_positives": "positives", "n_negatives": "negatives", "seed": "split_seed"}
 
 
 def register(sub) -> None:
@@ -47,10 +49,10 @@ def register(sub) -> None:
     b.set_defaults(func=run_build)
 
     s = cmds.add_parser("stats", help="counts per location and set, and a PNG map of one location",
-                        description="Print the counts table of a split; with --png, draw one location's "
+                        description="Print the counts table of a split; with --out, draw one location's "
                                     "database and queries.")
     s.add_argument("--split", required=True, help="NUSC-PR split folder")
-    s.add_argument("--png", help="PNG to write (a map of --location)")
+    s.add_argument("--out", help="PNG to write (a map of --location)")
     s.add_argument("--location", default=None, choices=list(LOCATIONS), help="default: the split's first")
     s.set_defaults(func=run_stats)
 
@@ -59,7 +61,8 @@ def register(sub) -> None:
                                     "(sample tokens) and 'descriptors' (N x D); exact L2 retrieval (faiss).")
     e.add_argument("--split", required=True, help="NUSC-PR split folder")
     e.add_argument("--descriptors", required=True, help=".npz with 'tokens' (N,) and 'descriptors' (N, D)")
-    e.add_argument("--set", default="test", choices=["test", "val"], dest="query_set", help="query set (default: test)")
+    e.add_argument("--queries", default="test", choices=["test", "val"], dest="query_set",
+                   help="query set (default: test)")
     e.add_argument("--n", type=comma_list(int), default=(1, 5, 10, 20), metavar="N,...",
                    help="the N of AR@N (comma-separated; default: 1,5,10,20)")
     e.add_argument("--out", help="write the result as JSON here (Markdown goes to stdout)")
@@ -96,9 +99,9 @@ def run_stats(args) -> int:
     from ..benchmark.stats import counts_table, split_map
 
     print(counts_table(args.split))
-    if args.png:
+    if args.out:
         location = args.location or load_manifest(args.split)["config"]["locations"][0]
-        print(f"\nwritten {split_map(args.split, location, args.png)}")
+        print(f"\nwritten {split_map(args.split, location, args.out)}")
     return 0
 
 

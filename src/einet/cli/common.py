@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import DatasetError
+from .options import LazyHelp
 
 
 def add_dataroot_args(parser) -> None:
@@ -15,14 +16,36 @@ def add_dataroot_args(parser) -> None:
                              "v1.0-mini, ...; default: the dataroot's only v1.0-* folder)")
 
 
-def add_workers_arg(parser) -> None:
-    """--workers for commands that read frames through the data pipeline (einet.data.pipeline)."""
-    from ..machine import default_workers
+def add_workers_arg(parser, pool: bool = False) -> None:
+    """--workers, the same option with the same default (-1) everywhere: the data pipeline's loading processes
+    (einet.data.pipeline) or, with `pool`, the processes of a command's pool (synth, preprocess)."""
+    parser.add_argument("--workers", type=int, default=-1, metavar="N", help=workers_help(pool) + " (default: -1)")
 
-    parser.add_argument("--workers", type=int, default=-1,
-                        help=f"processes that read and decode frames beside this one (default -1: $EINET_WORKERS, "
-                             f"else one per core but this process's, at most 8; {default_workers()} here; 0: read "
-                             "in this process)")
+
+def workers_help(pool: bool = False) -> str:
+    from ..machine import default_workers, pool_workers
+
+    if pool:
+        return (f"processes that compute frames (-1: $EINET_WORKERS, else one per core, at most 8; "
+                f"{pool_workers()} here; 0 or 1: in this process)")
+    return (f"processes that read and decode frames beside this one (-1: $EINET_WORKERS, else one per "
+            f"core but this process's, at most 8; {default_workers()} here; 0: read in this process)")
+
+
+def preset_help(what: str = "model preset") -> LazyHelp:
+    """`what`: the presets of every registered model, from the registry."""
+
+    def make() -> str:
+        from ..models import list_models, model_class
+
+        groups: dict[tuple, list[str]] = {}
+        for name in list_models():
+            if model_class(name).presets:
+                groups.setdefault(tuple(model_class(name).presets), []).append(name)
+        shown = "; ".join(f"{', '.join(p)} ({', '.join(models)})" for p, models in groups.items())
+        return f"{what}: {shown}"
+
+    return LazyHelp(make)
 
 
 def infer_version(dataroot: str) -> str:

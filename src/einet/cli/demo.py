@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+from .common import add_workers_arg
+
 
 def register(sub) -> None:
     p = sub.add_parser("demo", help="the whole pipeline on the synthetic `small` world (about 20 min on a CPU)",
@@ -13,7 +15,7 @@ def register(sub) -> None:
                                    "EINet untrained and the training-free descriptors as a floor. A second run "
                                    "reuses everything it already made.")
     p.add_argument("--out", default="data/demo", help="working folder (default: data/demo)")
-    p.add_argument("--workers", type=int, default=2, help="processes for world generation and preprocessing")
+    add_workers_arg(p, pool=True)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 

@@ -13,7 +13,7 @@ def register(sub) -> None:
     add_dataroot_args(p)
     p.add_argument("--run", required=True, help="run folder written by einet train")
     p.add_argument("--split", required=True, help="NUSC-PR split folder (the run's own, or another one)")
-    p.add_argument("--set", default="test", choices=["test", "val"], dest="query_set",
+    p.add_argument("--queries", default="test", choices=["test", "val"], dest="query_set",
                    help="query set (default: test)")
     p.add_argument("--epoch", type=int, default=None, help="checkpoint epoch (default: the latest)")
     p.add_argument("--out", default=None, help="output folder (default RUN/eval-<set>; give one per epoch to "
@@ -28,14 +28,13 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..benchmark.evaluate import markdown_table
-    from ..evaluate.degrade import parse_degradations
-    from ..evaluate.run import default_eval_dir, evaluate_run
+    from ..evaluate.run import Evaluation, evaluate_run
+    from ..runs import Run
 
-    parse_degradations(args.degrade)  # a bad item is refused before any work
+    ev = Evaluation(args.query_set, degrade=args.degrade, workers=args.workers)  # a bad item refused before any work
     tag = "-" + args.degrade.replace(",", "+").replace(":", "") if args.degrade else ""
-    out = args.out or f"{default_eval_dir(args.run, args.query_set)}{tag}"
-    result = evaluate_run(args.run, args.split, args.dataroot, args.version, args.query_set, args.epoch, out=out,
-                          degrade=args.degrade, workers=args.workers)
+    out = args.out or Run(args.run).eval_dir(f"{args.query_set}{tag}")
+    result = evaluate_run(args.run, args.split, args.dataroot, args.version, ev, args.epoch, out=out)
     print(markdown_table(result))
     print(f"\nwritten {out}/")
     return 0

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from .common import add_dataroot_args
-from .options import add_config_options, config_from_args, parse_overrides
+from .common import add_dataroot_args, preset_help, workers_help
+from .options import add_config_options, add_override_arg, config_from_args, parse_overrides
 from .train import CHOICES, TRAIN_HELP
 
 EXPERIMENT_HELP = {
-    "preset": "model preset of every method (paper or tiny)",
+    "preset": preset_help("model preset of every method that has it"),
     "protocol": "paper: as the released scripts; strict: the database only from before the date threshold",
     "tables": "the tables to make, among I, fig3, II, III, IV",
     "train_location": "the location every method trains on (Table III tests the others)",
-    "workers": "preprocessing processes",
+    "workers": workers_help(pool=True),
 }
 # The common training recipe of every run (`einet train`'s options of the same names).
 RECIPE = ("recipe", "epochs", "steps_per_epoch", "optimizer", "lr", "lr_step", "lr_gamma", "weight_decay", "momentum",
@@ -37,9 +37,7 @@ def register(sub) -> None:
                    help="initialisation of every image encoder: imagenet (torchvision's weights from torch's "
                         "cache; never downloaded), none (random) or a state-dict file (default: the preset's, "
                         "ImageNet for paper, random for tiny)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                   help="change a config field of every model that has it (repeatable), e.g. --set "
-                        "pseudo_outside=clamp; an unknown key is refused")
+    add_override_arg(p, "change a config field of every model that has it")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 

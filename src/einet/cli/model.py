@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .common import preset_help
+
 
 def register(sub) -> None:
     p = sub.add_parser("model", help="list registered models; parameter counts and output shapes per module",
@@ -10,7 +12,7 @@ def register(sub) -> None:
     cmds.add_parser("list", help="registered model names").set_defaults(func=run_list)
     s = cmds.add_parser("summary", help="parameters and output shape of each module, from one forward pass")
     s.add_argument("name", help="registered model name, e.g. einet")
-    s.add_argument("--preset", default=None, help="model preset (paper, tiny) where the model has presets")
+    s.add_argument("--preset", default=None, help=preset_help("model preset (default: paper)"))
     s.set_defaults(func=run_summary)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from .common import add_dataroot_args, add_workers_arg
+from .common import add_dataroot_args, add_workers_arg, preset_help
 from .options import comma_list, parse_overrides
 
 
@@ -14,7 +14,7 @@ def model_args(p) -> None:
     which.add_argument("--model", help="a registered model instead (training-free descriptors, or a learned "
                                        "model at its initialisation)")
     p.add_argument("--epoch", type=int, default=None, help="with --run: the checkpoint's epoch")
-    p.add_argument("--preset", default=None, help="with --model: its preset (default: paper)")
+    p.add_argument("--preset", default=None, help=preset_help("with --model: its preset (default: paper)"))
     p.add_argument("--pretrained", default=None, metavar="imagenet|none|PATH",
                    help="with --model: the image encoder's initialisation (default: the preset's; the paper "
                         "preset's ImageNet weights come from torch's cache, never downloaded)")
@@ -39,7 +39,7 @@ def register(sub) -> None:
     model_args(b)
     add_dataroot_args(b)
     _frames_args(b)
-    b.add_argument("--out", required=True, help="map folder")
+    b.add_argument("--map", required=True, help="map folder to write")
     b.add_argument("--index", default="exact", choices=("exact", "hnsw", "ivfpq", "qdrant"),
                    help="exact: faiss brute force (default); hnsw, ivfpq (with exact re-ranking): approximate "
                         "faiss indexes for large maps; qdrant: a Qdrant collection (embedded, or --index-option "
@@ -51,14 +51,14 @@ def register(sub) -> None:
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=run_build)
     e = msub.add_parser("extend", help="add the frames of more scenes to a map (its own model)")
-    e.add_argument("map", help="map folder")
+    e.add_argument("--map", required=True, help="map folder (`einet map build`)")
     add_dataroot_args(e)
     _frames_args(e)
     add_workers_arg(e)
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=run_extend)
     i = msub.add_parser("info", help="what a map holds and which model made it (its files are verified)")
-    i.add_argument("map", help="map folder")
+    i.add_argument("--map", required=True, help="map folder")
     i.set_defaults(func=run_info)
 
     loc = sub.add_parser("localize", help="replay a scene as a live stream against a map",
@@ -91,12 +91,16 @@ def recognizer_of(args):
     return PlaceRecognizer.from_model(args.model, args.preset, **pretrained_override(args.model, args.pretrained))
 
 
+def selection_of(args):
+    from ..online import FrameSelection
+
+    return FrameSelection(list(args.scenes) or None, list(args.tokens) or None, args.location, args.before)
+
+
 def run_build(args) -> int:
     recognizer = recognizer_of(args)
-    place_map = recognizer.build_map(args.dataroot, args.version, args.out, list(args.scenes) or None,
-                                     list(args.tokens) or None, args.index, parse_overrides(args.index_options,
-                                                                                            "--index-option"),
-                                     progress=not args.quiet, location=args.location, before=args.before,
+    place_map = recognizer.build_map(args.dataroot, args.version, args.map, selection_of(args), args.index,
+                                     parse_overrides(args.index_options, "--index-option"), progress=not args.quiet,
                                      workers=args.workers)
     print(f"written {place_map.path}: {len(place_map)} entries of {place_map.dim}-d ({recognizer.name}), "
           f"index {place_map.manifest['index']['kind']}")
@@ -108,9 +112,8 @@ def run_extend(args) -> int:
 
     place_map = PlaceMap.open(args.map)
     recognizer, before = PlaceRecognizer.for_map(place_map), len(place_map)
-    place_map = recognizer.extend(args.map, args.dataroot, args.version, list(args.scenes) or None,
-                                  list(args.tokens) or None, progress=not args.quiet, location=args.location,
-                                  before=args.before, workers=args.workers)
+    place_map = recognizer.extend(args.map, args.dataroot, args.version, selection_of(args),
+                                  progress=not args.quiet, workers=args.workers)
     print(f"{place_map.path}: {before} -> {len(place_map)} entries")
     return 0
 

@@ -12,6 +12,22 @@ import typing
 from dataclasses import replace
 
 
+class LazyHelp(str):
+    """A help text made only when help is printed: texts from the model registry need the models (and torch),
+    which a parser that only runs `einet info` should not import."""
+
+    def __new__(cls, make):
+        text = super().__new__(cls, "(help)")
+        text.make = make
+        return text
+
+    def __mod__(self, params) -> str:  # argparse expands every help text with `help % params`
+        return self.make()
+
+    def __add__(self, more: str) -> LazyHelp:
+        return LazyHelp(lambda: self.make() + more)
+
+
 def comma_list(item_type=str):
     """An argparse type: 'a,b,c' -> ('a', 'b', 'c') of `item_type`."""
 
@@ -38,15 +54,16 @@ def add_config_options(parser, cls, helps: dict[str, str], base=None, choices: d
         option = "--" + (names or {}).get(field, field).replace("_", "-")
         if kind is bool:
             parser.add_argument(option, dest=field, action=argparse.BooleanOptionalAction, default=default,
-                                help=f"{text} (default: {'on' if default else 'off'})")
+                                help=text + f" (default: {'on' if default else 'off'})")
         elif typing.get_origin(kind) is tuple:
             item = typing.get_args(kind)[0]
             parser.add_argument(option, dest=field, type=comma_list(item), default=default, metavar="A,B,...",
-                                help=f"{text} (comma-separated; default: {','.join(map(str, default)) or 'all'})")
+                                help=text + f" (comma-separated; default: {','.join(map(str, default)) or 'all'})")
         else:
             shown = "the recipe's" if default is None else default
+            metavar = None if (choices or {}).get(field) else option[2:].upper().replace("-", "_")
             parser.add_argument(option, dest=field, type=kind, default=default, choices=(choices or {}).get(field),
-                                help=f"{text} (default: {shown})")
+                                metavar=metavar, help=text + f" (default: {shown})")
 
 
 def config_from_args(cls, args, helps: dict[str, str], base=None, **fixed):
@@ -55,7 +72,14 @@ def config_from_args(cls, args, helps: dict[str, str], base=None, **fixed):
     return replace(base, **{field: getattr(args, field) for field in helps}, **fixed)
 
 
-def parse_overrides(items: list[str], option: str = "--set") -> dict:
+def add_override_arg(parser, text: str) -> None:
+    """--override KEY=VALUE (repeatable): a change of a model config field, the same option everywhere."""
+    parser.add_argument("--override", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                        help=f"{text} (repeatable), e.g. --override column_pool=2; values are JSON (numbers, true, "
+                             "[2, 3]) or plain strings; an unknown key is refused")
+
+
+def parse_overrides(items: list[str], option: str = "--override") -> dict:
     """['key=value', ...] -> {key: value}: values read as JSON (numbers, true / false, [lists] as tuples),
     anything else as a string. The model's config refuses unknown keys, naming them."""
     import json

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import os
-
 from ..spec import PAPER_IMAGE_SIZE, ImageSize
-from .common import add_dataroot_args
+from .common import add_dataroot_args, add_workers_arg
 
 
 def register(sub) -> None:
@@ -19,8 +17,7 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="cache folder")
     p.add_argument("--image-size", default=str(PAPER_IMAGE_SIZE), metavar="WxH",
                    help=f"working resolution of the camera branch (default: {PAPER_IMAGE_SIZE}, the paper's)")
-    p.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)),
-                   help="preprocessing processes (default: the CPU count, at most 4)")
+    add_workers_arg(p, pool=True)
     p.add_argument("--no-images", action="store_true",
                    help="do not cache the six views at the working resolution (JPEG, ~120 KiB a frame at 640x352); "
                         "training then decodes the original JPEGs, about 8x the time (benchmarks/loader.py)")

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-import os
+
+from .common import add_workers_arg
 
 
 def register(sub) -> None:
@@ -15,15 +16,14 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="dataroot to write")
     p.add_argument("--preset", default="tiny", choices=["tiny", "small", "medium"],
                    help="tiny: one location, for tests; small: four locations, the demo's data; medium: boston-seaport "
-                        "with 48 logs, 96 scenes and traffic, the learning benchmark's data (default: tiny)")
+                        "with 48 logs, 96 scenes and traffic, the learning study's data (default: tiny)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--metadata-only", action="store_true", help="write the tables and maps only, no sensor files")
     p.add_argument("--scale", choices=["preset", "trainval"], default="preset",
                    help="trainval: nuScenes v1.0-trainval size (850 scenes, ~34k keyframes); "
                         "needs --metadata-only")
     p.add_argument("--image-size", metavar="WxH", help="camera resolution, e.g. 480x270 (default: the preset's)")
-    p.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)),
-                   help="rendering processes (default: up to 4)")
+    add_workers_arg(p, pool=True)
     p.add_argument("--force", action="store_true", help="regenerate even if the same world is already there")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

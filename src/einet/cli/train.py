@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 
-from .common import add_dataroot_args
-from .options import add_config_options, config_from_args, parse_overrides
+from .common import add_dataroot_args, preset_help, workers_help
+from .options import add_config_options, add_override_arg, config_from_args, parse_overrides
 
 # TrainConfig's fields as options (types and defaults come from the dataclass).
 TRAIN_HELP = {
     "model": "registered model (`einet model list`)",
-    "preset": "model preset: paper or tiny",
+    "preset": preset_help(),
     "recipe": "model: each setting not given is the model's own (how its authors trained it; `einet model "
               "summary` shows it); paper-common: the paper's recipe for every model (Adam, lr 1e-5, x0.5 every 5 "
               "epochs, 20 epochs, the split's negatives)",
@@ -27,15 +27,14 @@ TRAIN_HELP = {
     "warmup_lr": "learning rate of the warm-up stage's own Adam",
     "seed": "random seed of the model's initialisation and the tuple order",
     "validate": "validation AR@N after every epoch",
-    "locations": "locations of the split to train and validate on (default: all)",
+    "locations": "locations of the split to train and validate on",
     "device": "auto (the GPU when there is one), cpu, cuda or cuda:N",
     "amp": "bfloat16 autocast on GPUs",
     "negatives": "fixed: the split's pre-sampled negatives (the paper's protocol); mined: each step's negatives "
                  "drawn among the far database frames the current model finds nearest, as LCPR's training",
     "mine_candidates": "mined: random far database frames ranked per step",
     "mine_hardest": "mined: the negatives are drawn among this many nearest candidates",
-    "workers": "processes that read and decode the tuples beside the training process (-1: $EINET_WORKERS, "
-               "else one per core but the training process's, at most 8; 0: read in the training process)",
+    "workers": workers_help(),
 }
 CHOICES = {"negatives": ("fixed", "mined"), "recipe": ("model", "paper-common"),
            "optimizer": ("adam", "amsgrad", "sgd")}
@@ -56,9 +55,7 @@ def register(sub) -> None:
     p.add_argument("--cache", required=True, help="preprocessing cache of the split (`einet preprocess`)")
     p.add_argument("--out", required=True, help="run folder")
     add_config_options(p, TrainConfig, TRAIN_HELP, choices=CHOICES)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                   help="change one field of the model's preset config (repeatable), e.g. --set column_pool=2; "
-                        "values are JSON (numbers, true, [2, 3]) or plain strings")
+    add_override_arg(p, "change one field of the model's preset config")
     p.add_argument("--pretrained", default=None, metavar="imagenet|none|PATH",
                    help="the image encoder's initialisation: imagenet (torchvision's weights from torch's cache; "
                         "never downloaded), none (random) or a state-dict file (default: the preset's, ImageNet "
@@ -70,12 +67,13 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..models import pretrained_override
+    from ..runs import RunData
     from ..train.config import TrainConfig
-    from ..train.loop import train
+    from ..train.trainer import train
 
     cfg = config_from_args(TrainConfig, args, TRAIN_HELP)
     overrides = {**parse_overrides(args.overrides), **pretrained_override(cfg.model, args.pretrained)}
-    result = train(args.dataroot, args.version, args.split, args.cache, args.out, cfg, resume=args.resume,
-                   progress=not args.quiet, **overrides)
+    result = train(RunData(args.dataroot, args.version, args.split, args.cache), args.out, cfg, resume=args.resume,
+                   progress=not args.quiet, overrides=overrides)
     print(json.dumps(result["epochs"][-1] if result["epochs"] else {}))
     return 0

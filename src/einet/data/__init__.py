@@ -4,7 +4,6 @@ from ..machine import default_workers
 from .pipeline import FrameDataset, TupleDataset, frame_loader, tuple_loader
 from .raw import frame_batch
 from .sources import CachedFrames, FrameSource, collate
-from .tuples import check_same_data, training_tuples
 
-__all__ = ["CachedFrames", "FrameDataset", "FrameSource", "TupleDataset", "check_same_data", "collate",
-           "default_workers", "frame_batch", "frame_loader", "training_tuples", "tuple_loader"]
+__all__ = ["CachedFrames", "FrameDataset", "FrameSource", "TupleDataset", "collate",
+           "default_workers", "frame_batch", "frame_loader", "tuple_loader"]

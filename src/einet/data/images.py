@@ -9,10 +9,7 @@ import torch
 from PIL import Image
 
 from ..nuscenes import read_image
-from ..spec import ImageSize
-
-IMAGENET_MEAN = (0.485, 0.456, 0.406)
-IMAGENET_STD = (0.229, 0.224, 0.225)
+from ..spec import IMAGENET_MEAN, IMAGENET_STD, ImageSize
 
 
 def _lookup_table() -> np.ndarray:

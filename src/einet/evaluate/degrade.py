@@ -18,10 +18,10 @@ import hashlib
 
 import torch
 
-from ..data.images import IMAGENET_MEAN, IMAGENET_STD
 from ..data.sources import FrameSource
 from ..errors import EINetError
 from ..nuscenes.schema import CAMERAS
+from ..spec import IMAGENET_MEAN, IMAGENET_STD
 
 
 def parse_degradations(text: str) -> list[tuple[str, object]]:

@@ -27,16 +27,16 @@ class ExperimentConfig:
     floor: tuple[str, ...] | None = None  # training-free rows under Table I (None: every registered one)
     untrained: tuple[str, ...] = ()  # models also scored at their initialisation (the demo's EINet)
     tables: tuple[str, ...] = TABLES
-    # The recipe every run starts from (the paper's by default; no validation, which costs time), and
-    # per-model changes to it: model -> {TrainConfig field: value}.
-    train: TrainConfig = TrainConfig(validate=False)
+    # The recipe every run starts from (the paper's by default), and per-model changes to it:
+    # model -> {TrainConfig field: value}.
+    train: TrainConfig = TrainConfig()
     budgets: dict = field(default_factory=dict)
-    # Model config changes for every model whose config has the key (`--set KEY=VALUE`), and the image
+    # Model config changes for every model whose config has the key (`--override KEY=VALUE`), and the image
     # encoders' initialisation (imagenet, none, a file; None: each preset's default).
     overrides: dict = field(default_factory=dict)
     pretrained: str | None = None
     curve_max_n: int = 25
-    workers: int = 2
+    workers: int = -1  # preprocessing processes (-1: einet.machine.pool_workers())
 
     def __post_init__(self):
         bad = sorted(set(self.tables) - set(TABLES))
@@ -68,7 +68,7 @@ class ExperimentConfig:
         known = {k for m in self.trained_models() for k in config_fields(m)}
         unknown = sorted(set(self.overrides) - known)
         if unknown:
-            raise EINetError(f"experiments: --set key(s) {unknown} are in no trained model's config")
+            raise EINetError(f"experiments: --override key(s) {unknown} are in no trained model's config")
 
     def preset_of(self, model: str) -> str:
         return self.presets.get(model, self.preset)

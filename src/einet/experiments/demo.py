@@ -20,7 +20,7 @@ from .report import run_experiments
 # even the training-free ones, is near 100 % on the synthetic world. Budgets fit the 20-minute target on two
 # CPU cores, world generation included: boston-seaport has 362 training tuples; OT (tiny) sees each 5 times,
 # LCPR and EINet at their CPU presets (several times OT's cost a step) twice. A higher learning rate than the
-# paper's 1e-5 for so few steps, as in the learning benchmark.
+# paper's 1e-5 for so few steps, as in the learning study.
 DEMO = ExperimentConfig(
     preset="tiny", presets={"lcpr": "cpu", "einet": "cpu"}, protocol="strict", tables=("I",),
     table1=("ot", "lcpr", "einet"), untrained=("einet",),
@@ -34,7 +34,7 @@ DEMO = ExperimentConfig(
 DEMO_WORLD = {"locations": ("boston-seaport",), "logs_per_location": (12,), "scenes_per_location": (24,)}
 
 
-def run_demo(out: str | Path = "data/demo", workers: int = 2, progress: bool = True,
+def run_demo(out: str | Path = "data/demo", workers: int = -1, progress: bool = True,
              cfg: ExperimentConfig = DEMO, world_preset: str = "small", world_overrides: dict | None = None) -> dict:
     out = Path(out)
     world = out / "world"

@@ -19,7 +19,7 @@ from ..models import check_preset, create_model, model_class, random_init
 from ..models.summary import example_batch
 from ..nuscenes.schema import LOCATION_ABBR
 from ..report.runtime import PAPER_MS, module_times
-from ..train.distributed import to_device
+from ..runs import to_device
 from .config import ExperimentConfig
 from .runs import model_scores, run_scores, trained_run
 from .tables import cell, curve_figure, recall, write_table

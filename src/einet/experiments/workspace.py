@@ -38,7 +38,8 @@ class Workspace:
     cache: Path
 
 
-def _split(reader: NuScenesReader, dataroot: str, version: str, cfg: SplitConfig, out: Path) -> Path:
+def ensure_split(reader: NuScenesReader, dataroot: str, version: str, cfg: SplitConfig, out: Path) -> Path:
+    """The split of `cfg` in OUT, built unless OUT already holds it for this data (an older format is rebuilt)."""
     manifest_path = out / "manifest.json"
     if manifest_path.is_file():
         old = msgspec.json.decode(manifest_path.read_bytes())
@@ -62,13 +63,13 @@ def prepare(dataroot: str | Path, version: str, root: str | Path, cfg: Experimen
     # Table III needs every location; without it the training location is enough (less to preprocess).
     locations = present if "III" in cfg.tables else (cfg.train_location,)
     where = "-".join(LOCATION_ABBR[loc] for loc in locations)
-    supervised = _split(reader, dataroot, version, SplitConfig(protocol=cfg.protocol, locations=locations),
+    supervised = ensure_split(reader, dataroot, version, SplitConfig(protocol=cfg.protocol, locations=locations),
                         splits / f"supervised-{cfg.protocol}-{where}")
     self_supervised = None
     if "fig3" in cfg.tables:
         ss_cfg = SplitConfig(scheme="self-supervised", protocol=cfg.protocol, locations=(cfg.train_location,))
         name = f"self-supervised-{cfg.protocol}-{LOCATION_ABBR[cfg.train_location]}"
-        self_supervised = _split(reader, dataroot, version, ss_cfg, splits / name)
+        self_supervised = ensure_split(reader, dataroot, version, ss_cfg, splits / name)
     einet = einet_config(cfg.preset_of("einet"))
     cache_cfg = CacheConfig(ImageSize(einet.image_width, einet.image_height))
     cache = root / cache_cfg.folder_name()

@@ -41,7 +41,8 @@ class RangeImageSpec:
 
 
 LIDAR_RANGE_SPEC = RangeImageSpec()  # 32 x 1056, the LiDAR and the rendered range images
-PSEUDO_RANGE_SPEC = RangeImageSpec(height=352)  # 352 x 1056, the camera branch's pseudo-depth image
+# 352 x 1056, the camera branch's pseudo-depth image; camera points above or below its field of view dropped
+PSEUDO_RANGE_SPEC = RangeImageSpec(height=352, outside="drop")
 
 
 def pinhole_project(points, intrinsics, transform=None, eps: float = 1e-6):

@@ -18,7 +18,7 @@ import math
 import torch
 from torch import nn
 
-from ..data.images import IMAGENET_MEAN, IMAGENET_STD
+from ..spec import IMAGENET_MEAN, IMAGENET_STD
 from .base import PlaceModel
 from .registry import register_model
 

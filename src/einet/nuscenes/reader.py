@@ -102,7 +102,8 @@ class NuScenesReader:
         self.timestamps = np.fromiter((samples[t].timestamp for t in tokens), dtype=np.int64, count=len(tokens))
         self._frame_of_sample = TokenIndex(tokens)
 
-    def _index_sensor_data(self) -> None:
+    def _index_calibrations(self) -> tuple[dict, dict]:
+        """calibrated_sensor token -> (its row, its column in SENSORS or -1); the sensor-to-ego transforms."""
         root = self._root
         sensors = _index(load_table(root, "sensor"), root / "sensor.json")
         calibs = load_table(root, "calibrated_sensor")
@@ -120,7 +121,11 @@ class NuScenesReader:
                       np.array([(*c.translation, *c.rotation) for c in calibs], float).reshape(-1, 7))
         self._sensor_to_ego = make_transform(np.array([c.rotation for c in calibs], float).reshape(-1, 4),
                                              np.array([c.translation for c in calibs], float).reshape(-1, 3))
+        return calib_row, calib_column
 
+    def _index_sensor_data(self) -> None:
+        root = self._root
+        calib_row, calib_column = self._index_calibrations()
         n = len(self.sample_tokens)
         sd_row = np.full((n, len(SENSORS)), -1, dtype=np.int64)
         chunks = {k: [] for k in ("token", "pose", "calib", "timestamp", "filename", "size")}

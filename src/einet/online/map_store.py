@@ -126,9 +126,18 @@ class PlaceMap:
         return [[self.entry(i, np.sqrt(max(d, 0.0))) for d, i in zip(dr, ir) if i >= 0] for dr, ir in zip(dist, ids)]
 
 
-def write_map(path: str | Path, model: dict, columns: dict, index: dict, scenes: list[str], locations: list[str],
-              make_backend, first_new: int = 0, previous: PlaceMap | None = None) -> PlaceMap:
-    """Write a new generation of MAP holding `columns` (all rows), index rows `first_new:` into the backend
+@dataclass(frozen=True)
+class MapRows:
+    """Every entry of a map: the COLUMNS arrays, and the scene and location names their ids index."""
+
+    columns: dict
+    scenes: list[str]
+    locations: list[str]
+
+
+def write_map(path: str | Path, model: dict, rows: MapRows, index: dict, make_backend, first_new: int = 0,
+              previous: PlaceMap | None = None) -> PlaceMap:
+    """Write a new generation of MAP holding `rows`, index rows `first_new:` into the backend
     `make_backend(folder)` returns (holding the previous generation's rows), switch the manifest, drop the
     previous generation."""
     path = Path(path)
@@ -140,6 +149,7 @@ def write_map(path: str | Path, model: dict, columns: dict, index: dict, scenes:
     staging.mkdir()
     if previous is not None and index["kind"] == "qdrant" and not index["params"].get("url"):
         shutil.copytree(previous.path / previous.manifest["generation"] / "qdrant", staging / "qdrant")
+    columns = rows.columns
     for name in COLUMNS:
         np.save(staging / f"{name}.npy", columns[name], allow_pickle=False)
     vectors = np.load(staging / "descriptors.npy", mmap_mode="r")
@@ -149,7 +159,7 @@ def write_map(path: str | Path, model: dict, columns: dict, index: dict, scenes:
     files = [f"{c}.npy" for c in COLUMNS] + extra
     manifest = {"format": FORMAT, "generation": gen.name, "model": model,
                 "descriptor_dim": int(columns["descriptors"].shape[1]), "count": int(len(columns["tokens"])),
-                "locations": locations, "scenes": scenes, "index": index,
+                "locations": rows.locations, "scenes": rows.scenes, "index": index,
                 "files": {f: {"bytes": (staging / f).stat().st_size, "sha256": file_sha256(staging / f)}
                           for f in files}}
     manifest["content_sha256"] = content_hash(manifest)

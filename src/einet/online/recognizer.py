@@ -2,15 +2,16 @@
 and answers "where is this frame?" from raw sensor files.
 
     recognizer = PlaceRecognizer.from_run("runs/einet")      # or .from_model("handcrafted_fusion")
-    place_map = recognizer.build_map("data/nuscenes", "v1.0-trainval", "maps/boston", scenes=[...])
+    place_map = recognizer.build_map("data/nuscenes", "v1.0-trainval", "maps/boston", FrameSelection(scenes=[...]))
     matches = recognizer.query(place_map, frame, k=5, reader=reader)   # nearest first, with poses
 """
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import math
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, dataclass, is_dataclass
 from pathlib import Path
 
 import msgspec
@@ -18,11 +19,12 @@ import numpy as np
 import torch
 
 from ..errors import EINetError
-from ..models import create_model, model_class, random_init
+from ..models import create_model, model_class
 from ..nuscenes import Frame, NuScenesReader
+from ..runs import Run, describe, to_device
 from .index import FaissBackend, QdrantBackend, index_params, new_backend
 from .live import LiveFrames
-from .map_store import Match, PlaceMap, write_map
+from .map_store import MapRows, Match, PlaceMap, write_map
 
 IDENTITY = ("name", "preset", "overrides", "weights_sha256", "descriptor_dim")
 
@@ -57,19 +59,11 @@ class PlaceRecognizer:
     @classmethod
     def from_run(cls, run: str | Path, epoch: int | None = None, device: str = "cpu") -> PlaceRecognizer:
         """A trained run's model at `epoch` (its latest by default)."""
-        from ..train.checkpoint import latest_epoch, load_checkpoint
-        from ..train.loop import run_info
-
-        run = Path(run)
-        meta = run_info(run)
-        epoch = epoch or latest_epoch(run)
-        if epoch is None:
-            raise EINetError(f"{run}: no checkpoint to load")
-        overrides = meta.get("overrides", {})
-        model = create_model(meta["model"], preset=meta["preset"], **{**overrides, **random_init(meta["model"])})
-        load_checkpoint(run, epoch, model, expect={"model": meta["model"], "preset": meta["preset"]})
-        return cls(model, meta["model"], meta["preset"], overrides, run=str(run.resolve()), epoch=epoch,
-                   device=device)
+        run = Run(run)
+        model, epoch = run.load_model(epoch)
+        info = run.info()
+        return cls(model, info["model"], info["preset"], info.get("overrides", {}), run=str(run.path.resolve()),
+                   epoch=epoch, device=device)
 
     @classmethod
     def for_map(cls, place_map: PlaceMap, device: str = "cpu") -> PlaceRecognizer:
@@ -96,35 +90,29 @@ class PlaceRecognizer:
 
     def describe(self, batch: dict) -> np.ndarray:
         """(B, D) float32 descriptors of a batch dict of model inputs."""
-        from ..train.distributed import to_device
-
         with torch.no_grad():
             return self.model(to_device(batch, self.device))["descriptor"].float().cpu().numpy()
 
     def describe_frames(self, reader: NuScenesReader, frames: list[Frame], batch_size: int = 8,
                         progress: bool = False, workers: int = -1) -> np.ndarray:
         """(N, D) descriptors of frames read from their sensor files by `workers` loading processes."""
-        from ..train.descriptors import describe
-
         tokens = [f.sample_token for f in frames]
         return describe(self.model, LiveFrames(reader), tokens, batch_size, "describing" if progress else None,
                         workers)
 
     # -- maps ---------------------------------------------------------------------------------------
 
-    def build_map(self, dataroot: str | Path, version: str, out: str | Path, scenes: list[str] | None = None,
-                  tokens: list[str] | None = None, index: str = "exact", index_options: dict | None = None,
-                  progress: bool = True, location: str | None = None, before: str | None = None,
+    def build_map(self, dataroot: str | Path, version: str | None, out: str | Path, selection: FrameSelection,
+                  index: str = "exact", index_options: dict | None = None, progress: bool = True,
                   workers: int = -1) -> PlaceMap:
-        """Describe the frames of `scenes` (names), `tokens`, or `location` (captured `before` a date) and
-        write the map database OUT; `workers` loading processes read the sensor files."""
+        """Describe the selected frames and write the map database OUT; `workers` loading processes read
+        the sensor files."""
         reader = NuScenesReader(dataroot, version)
-        frames = select_frames(reader, scenes, tokens, location, before)
+        frames = selection.frames(reader)
         vectors = self.describe_frames(reader, frames, progress=progress, workers=workers)
-        columns, scene_names, locations = _columns(frames, vectors)
         params = index_params(index, index_options, len(frames), vectors.shape[1])
         spec = {"kind": index, "params": params}
-        return write_map(out, self._map_identity(vectors.shape[1]), columns, spec, scene_names, locations,
+        return write_map(out, self._map_identity(vectors.shape[1]), map_rows(frames, vectors), spec,
                          lambda folder: new_backend(folder, index, params, vectors.shape[1]))
 
     def open_map(self, path: str | Path, verify: bool = True) -> PlaceMap:
@@ -142,24 +130,20 @@ class PlaceRecognizer:
             raise EINetError(f"{place_map.path} was built by another model ({show}); rebuild the map with this "
                              "model or query it with the model that built it")
 
-    def extend(self, path: str | Path, dataroot: str | Path, version: str, scenes: list[str] | None = None,
-               tokens: list[str] | None = None, progress: bool = True, location: str | None = None,
-               before: str | None = None, workers: int = -1) -> PlaceMap:
+    def extend(self, path: str | Path, dataroot: str | Path, version: str | None, selection: FrameSelection,
+               progress: bool = True, workers: int = -1) -> PlaceMap:
         """Add frames to a map (atomically: a new generation; the old one stays until the switch)."""
         old = self.open_map(path)
         reader = NuScenesReader(dataroot, version)
         have = {t.decode() for t in old.tokens}
-        frames = [f for f in select_frames(reader, scenes, tokens, location, before) if f.sample_token not in have]
+        frames = [f for f in selection.frames(reader) if f.sample_token not in have]
         if not frames:
             return old
         vectors = self.describe_frames(reader, frames, progress=progress, workers=workers)
-        new, scene_names, locations = _columns(frames, vectors, old.manifest["scenes"], old.manifest["locations"])
-        columns = {"descriptors": np.concatenate([np.asarray(old.descriptors), new["descriptors"]]),
-                   "tokens": np.concatenate([old.tokens, new["tokens"]]),
-                   "poses": np.concatenate([old.poses, new["poses"]]),
-                   "timestamps": np.concatenate([old.timestamps, new["timestamps"]]),
-                   "scenes": np.concatenate([old.scene_ids, new["scenes"]]),
-                   "locations": np.concatenate([old.location_ids, new["locations"]])}
+        new = map_rows(frames, vectors, old.manifest["scenes"], old.manifest["locations"])
+        kept = {"descriptors": np.asarray(old.descriptors), "tokens": old.tokens, "poses": old.poses,
+                "timestamps": old.timestamps, "scenes": old.scene_ids, "locations": old.location_ids}
+        rows = MapRows({k: np.concatenate([v, new.columns[k]]) for k, v in kept.items()}, new.scenes, new.locations)
         spec = old.manifest["index"]
         kind, params = spec["kind"], spec["params"]
         old_gen = old.path / old.manifest["generation"]
@@ -171,8 +155,7 @@ class PlaceRecognizer:
 
         if kind == "qdrant":
             old.backend.client.close()
-        return write_map(path, old.model, columns, spec, scene_names, locations, backend,
-                         first_new=len(old), previous=old)
+        return write_map(path, old.model, rows, spec, backend, first_new=len(old), previous=old)
 
     def query(self, place_map: PlaceMap, frame: Frame | dict, k: int = 5, reader: NuScenesReader | None = None
               ) -> list[Match] | list[list[Match]]:
@@ -188,34 +171,57 @@ class PlaceRecognizer:
         return {**self.identity, "descriptor_dim": int(dim)}
 
 
-def select_frames(reader: NuScenesReader, scenes: list[str] | None, tokens: list[str] | None,
-                  location: str | None = None, before: str | None = None) -> list[Frame]:
-    """The frames of the named scenes or with the given tokens, or of a location's drives captured before a
-    date (YYYY-MM-DD), in the reader's order; EINetError naming an unknown scene or token."""
-    if scenes is None and tokens is None and location is None:
-        raise EINetError("no frames selected for the map (give scenes, tokens or a location)")
-    frames = reader.frames([location] if location else None)
-    if before is not None:
-        frames = [f for f in frames if f.date < before]
-    if scenes is not None:
-        known = {f.scene_name for f in frames}
-        unknown = sorted(set(scenes) - known)
-        if unknown:
-            raise EINetError(f"{reader.dataroot}: no scene(s) {unknown[:5]} in {reader.version}")
-        frames = [f for f in frames if f.scene_name in set(scenes)]
-    if tokens is not None:
-        by_token = {f.sample_token: f for f in frames}
-        unknown = [t for t in tokens if t not in by_token]
-        if unknown:
-            raise EINetError(f"{reader.dataroot}: no sample token(s) {unknown[:5]} in {reader.version}")
-        frames = [by_token[t] for t in tokens]
-    if not frames:
-        raise EINetError("no frames selected for the map (give scenes or tokens)")
-    return frames
+@dataclass(frozen=True)
+class FrameSelection:
+    """Which frames a map holds: those of the named `scenes`, with the given sample `tokens`, or every drive
+    of a `location`; `before` (YYYY-MM-DD) keeps only drives captured before that date."""
+
+    scenes: tuple[str, ...] | None = None
+    tokens: tuple[str, ...] | None = None
+    location: str | None = None
+    before: str | None = None
+
+    def __post_init__(self):
+        for name in ("scenes", "tokens"):
+            value = getattr(self, name)
+            if isinstance(value, str):  # a lone name would split into characters
+                raise EINetError(f"frame selection: {name!r} takes a list of names, got the string {value!r}")
+            if value is not None:
+                object.__setattr__(self, name, tuple(value))
+        if self.before is not None:
+            try:
+                day = datetime.date.fromisoformat(self.before)
+            except (TypeError, ValueError):
+                raise EINetError(f"--before {self.before!r}: not a date; write YYYY-MM-DD, e.g. 2018-09-01") from None
+            object.__setattr__(self, "before", day.isoformat())  # compared as text with dates of that form
+
+    def frames(self, reader: NuScenesReader) -> list[Frame]:
+        """The selected frames in the reader's order; EINetError naming an unknown scene or token."""
+        if self.scenes is None and self.tokens is None and self.location is None:
+            raise EINetError("no frames selected for the map (give scenes, tokens or a location)")
+        frames = reader.frames([self.location] if self.location else None)
+        if self.before is not None:
+            frames = [f for f in frames if f.date < self.before]
+        if self.scenes is not None:
+            unknown = sorted(set(self.scenes) - {f.scene_name for f in frames})
+            if unknown:
+                raise EINetError(f"{reader.dataroot}: no scene(s) {unknown[:5]} in {reader.version}")
+            frames = [f for f in frames if f.scene_name in set(self.scenes)]
+        if self.tokens is not None:
+            by_token = {f.sample_token: f for f in frames}
+            unknown = [t for t in self.tokens if t not in by_token]
+            if unknown:
+                raise EINetError(f"{reader.dataroot}: no sample token(s) {unknown[:5]} in {reader.version}")
+            frames = [by_token[t] for t in self.tokens]
+        if not frames:
+            raise EINetError("no frames selected for the map (give scenes, tokens or a location)")
+        return frames
 
 
-def _columns(frames: list[Frame], vectors: np.ndarray, scenes: list[str] | None = None,
-             locations: list[str] | None = None) -> tuple[dict, list[str], list[str]]:
+def map_rows(frames: list[Frame], vectors: np.ndarray, scenes: list[str] | None = None,
+             locations: list[str] | None = None) -> MapRows:
+    """The map entries of `frames` (their descriptors `vectors`), scene and location ids continuing the
+    names already in `scenes` and `locations`."""
     scenes, locations = list(scenes or []), list(locations or [])
     for f in frames:
         if f.scene_name not in scenes:
@@ -228,4 +234,4 @@ def _columns(frames: list[Frame], vectors: np.ndarray, scenes: list[str] | None 
                "timestamps": np.array([f.timestamp for f in frames], np.int64),
                "scenes": np.array([scenes.index(f.scene_name) for f in frames], np.int32),
                "locations": np.array([locations.index(f.location) for f in frames], np.int16)}
-    return columns, scenes, locations
+    return MapRows(columns, scenes, locations)

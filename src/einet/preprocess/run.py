@@ -13,6 +13,7 @@ from tqdm import tqdm
 from ..benchmark.files import load_manifest, load_set
 from ..errors import EINetError
 from ..io import write_json
+from ..machine import pool_workers
 from ..nuscenes import NuScenesReader, dataset_fingerprint
 from .cache import FORMAT, CacheConfig, frame_path, frame_record, load_cache_manifest, write_record
 
@@ -80,6 +81,7 @@ def preprocess(dataroot: str | Path, version: str, split_dir: str | Path, cache:
     bar = tqdm(total=len(wanted), initial=len(wanted) - len(todo), unit="frame", desc="preprocess",
                disable=not progress)
     chunks = [todo[i:i + 16] for i in range(0, len(todo), 16)]
+    workers = pool_workers() if workers < 0 else workers  # -1: the machine's default
     if workers <= 1:
         results = (_work(str(dataroot), c, cfg, str(cache), skip_bad) for c in chunks)
         for done in results:

@@ -20,6 +20,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from ..io import write_bytes, write_json
+from ..machine import pool_workers
 from ..nuscenes.schema import TABLES
 from .plan import location_city, make_token, plan_location
 from .presets import WorldPreset, get_preset
@@ -95,6 +96,7 @@ def _render_all(preset: WorldPreset, seed: int, world, out: Path, workers: int, 
     total = sum(len(s.sample_tokens) for _, logs in world for log in logs for s in log.scenes)
     bar = tqdm(total=total, unit="frame", desc="rendering", disable=not progress)
     frames = rays = 0
+    workers = pool_workers() if workers < 0 else workers  # -1: the machine's default
     if workers <= 1:
         for city, logs in world:
             for log in logs:

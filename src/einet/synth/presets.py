@@ -42,7 +42,7 @@ PRESETS: dict[str, WorldPreset] = {
     "small": WorldPreset("small", LOCATIONS, (12, 12, 12, 12), (24, 24, 24, 24),
                          CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),
                          image_width=192, image_height=108),
-    # The learning benchmark's world: boston-seaport alone with nuScenes' revisit structure (v1.0-trainval has
+    # The learning study's world: boston-seaport alone with nuScenes' revisit structure (v1.0-trainval has
     # 468 boston-seaport scenes in 37 logs over about 240 days; here 96 scenes in 48 logs), and traffic.
     "medium": WorldPreset("medium", ("boston-seaport",), (48,), (96,),
                           CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),

@@ -118,7 +118,9 @@ def log_tables(preset: WorldPreset, seed: int, log: LogPlan, full_metadata: bool
                                       next=frames[i + 1].sample_token if i + 1 < len(frames) else "",
                                       scene_token=scene.token))
         for ch in channels:
-            _channel_rows(preset, seed, log, scene.token, frames, ch, calib[ch], full_metadata, out)
+            poses, sample_data = _channel_rows(preset, seed, log, scene.token, frames, ch, calib[ch], full_metadata)
+            out["ego_pose"] += poses
+            out["sample_data"] += sample_data
     return out
 
 
@@ -126,8 +128,8 @@ SWEEP_HZ = {LIDAR: 20.0, **{c: 12.0 for c in CAMERAS}, **{r: 13.0 for r in RADAR
 
 
 def _channel_rows(preset, seed: int, log: LogPlan, scene_token: str, frames: list[Keyframe], ch: str,
-                  calib_token: str, sweeps: bool, out: dict) -> None:
-    """One channel's sample_data and ego_pose rows of a scene, in time order, linked by prev/next."""
+                  calib_token: str, sweeps: bool) -> tuple[list[dict], list[dict]]:
+    """One channel's ego_pose and sample_data rows of a scene, in time order, linked by prev/next."""
     key_t = np.array([kf.timestamps[ch] for kf in frames], dtype=np.int64)
     times, key = key_t, np.ones(len(key_t), bool)
     if sweeps:
@@ -156,15 +158,15 @@ def _channel_rows(preset, seed: int, log: LogPlan, scene_token: str, frames: lis
             names.append(sample_filename(log.logfile, ch, t, keyframe=False))
     camera = ch in CAMERAS
     fmt, h, w = ("jpg", preset.image_height, preset.image_width) if camera else ("pcd", 0, 0)
-    n = len(times)
+    n, poses, sample_data = len(times), [], []
     for j, t in enumerate(times.tolist()):
-        out["ego_pose"].append({"token": pose_tokens[j], "timestamp": t, "rotation": quats[j],
-                                "translation": trans[j]})
-        out["sample_data"].append({
+        poses.append({"token": pose_tokens[j], "timestamp": t, "rotation": quats[j], "translation": trans[j]})
+        sample_data.append({
             "token": sd_tokens[j], "sample_token": frames[owner[j]].sample_token, "ego_pose_token": pose_tokens[j],
             "calibrated_sensor_token": calib_token, "timestamp": t, "fileformat": fmt,
             "is_key_frame": bool(key[j]), "height": h, "width": w, "filename": names[j],
             "prev": sd_tokens[j - 1] if j else "", "next": sd_tokens[j + 1] if j + 1 < n else ""})
+    return poses, sample_data
 
 
 def sensor_to_global(kf: Keyframe, channel: str) -> np.ndarray:

@@ -49,8 +49,9 @@ def render_log(preset: WorldPreset, seed: int, city, log: LogPlan, dataroot, on_
             movers = RayScene(users.boxes_at((kf.timestamps[LIDAR] - log.start_us) / 1e6, lidar_pose[:3, 3]))
         points = simulate_lidar(scene, city, lidar_pose, lidar, rng, movers)
         write_bytes(dataroot / kf.filenames[LIDAR], points.astype("<f4").tobytes())
-        images = render_cameras(scene, city, [sensor_to_global(kf, ch) for ch in CAMERAS], intrinsics,
-                                preset.image_width, preset.image_height, log.lighting, log.day_of_year, rng, movers)
+        cameras = list(zip([sensor_to_global(kf, ch) for ch in CAMERAS], intrinsics))
+        images = render_cameras(scene, city, cameras, (preset.image_width, preset.image_height), log.lighting,
+                                log.day_of_year, rng, movers)
         for ch, img in zip(CAMERAS, images):
             buf = io.BytesIO()
             Image.fromarray(img).save(buf, format="JPEG", quality=JPEG_QUALITY)

@@ -43,13 +43,13 @@ def camera_rays(intrinsics: np.ndarray, width: int, height: int) -> np.ndarray:
     return pix @ np.linalg.inv(intrinsics).T
 
 
-def render_cameras(scene: RayScene, city: City, cams_to_global: list[np.ndarray], intrinsics: list[np.ndarray],
-                   width: int, height: int, lighting: Lighting, day_of_year: float,
-                   rng: np.random.Generator | None, movers: RayScene | None = None) -> list[np.ndarray]:
-    """Six (H, W, 3) uint8 images, all cast in one Embree call; noise-free when rng is None; `movers`: the
-    keyframe's road users."""
-    origins, dirs = [], []
-    for pose, k in zip(cams_to_global, intrinsics):
+def render_cameras(scene: RayScene, city: City, cameras: list[tuple[np.ndarray, np.ndarray]], size: tuple[int, int],
+                   lighting: Lighting, day_of_year: float, rng: np.random.Generator | None,
+                   movers: RayScene | None = None) -> list[np.ndarray]:
+    """One (H, W, 3) uint8 image per camera (camera-to-global pose, intrinsics) of `size` (width, height), all
+    cast in one Embree call; noise-free when rng is None; `movers`: the keyframe's road users."""
+    (width, height), origins, dirs = size, [], []
+    for pose, k in cameras:
         rays = camera_rays(k, width, height)
         dirs.append(rays @ pose[:3, :3].T)
         origins.append(np.broadcast_to(pose[:3, 3], rays.shape))
@@ -57,7 +57,7 @@ def render_cameras(scene: RayScene, city: City, cams_to_global: list[np.ndarray]
     colour = camera_colour(city, hits, lighting, day_of_year)
     if rng is not None:
         colour = colour + rng.normal(0, lighting.noise, colour.shape)
-    images = np.clip(colour * 255 + 0.5, 0, 255).astype(np.uint8).reshape(len(cams_to_global), height, width, 3)
+    images = np.clip(colour * 255 + 0.5, 0, 255).astype(np.uint8).reshape(len(cameras), height, width, 3)
     return list(images)
 
 

@@ -1,1 +1,1 @@
-"""Training: the paper's optimiser and schedule, checkpoints that resume exactly, validation AR@N."""
+"""Training: `einet.train.trainer.train(RunData(...), run_folder, TrainConfig(...))`, behind `einet train`."""

@@ -58,13 +58,3 @@ class Distributed:
         if self.world > 1:
             dist.barrier()
 
-
-def to_device(batch, device: torch.device):
-    """A batch dict (nested dicts and lists of tensors) on `device`."""
-    if isinstance(batch, torch.Tensor):
-        return batch.to(device, non_blocking=True)
-    if isinstance(batch, dict):
-        return {k: to_device(v, device) for k, v in batch.items()}
-    if isinstance(batch, list):
-        return [to_device(v, device) for v in batch]
-    return batch

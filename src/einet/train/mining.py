@@ -1,24 +1,20 @@
 """Online hard-negative mining (`einet train --negatives mined`), after LCPR's and NetVLAD's training.
 
-NUSC-PR pre-samples 4 random negatives per training query (`--negatives fixed`, the paper's protocol and
-the default). Random frames 18 m away soon lie far from the query in descriptor space too, their hinges
-are zero and the tuple teaches little. Mining replaces them, step by step, with database frames beyond
-the split's negative distance that the model still confuses with the query:
+NUSC-PR pre-samples 4 random negatives per training query (`--negatives fixed`: the paper's protocol and its
+common recipe; LCPR's and NetVLAD's own recipes mine). Random frames 18 m away soon lie far from the query in
+descriptor space too, their hinges are zero and the tuple teaches little. Mining replaces them, step by
+step, with database frames beyond the split's negative distance that the model still confuses with the query:
 
 - at the start of every epoch the database is described once, in eval mode (LCPR rebuilds its feature
   cache over the database each epoch the same way);
 - at each step the query is described with the current weights; `candidates` random far database frames
   are ranked by their distance to it in that cache, and the negatives are drawn at random among the
-  `hardest` nearest.
+  `hardest` nearest (why the current query and not the epoch-start one, and why drawing: docs/baselines.md).
 
-Measured on the small world (OT, tiny preset, lr 1e-4, 6 epochs): ranking with the epoch-start descriptor
-of the query drove the descriptors towards collapse (the triplet loss stuck at 4 x margin, 24-25 AR@1),
-whether the 4 hardest were taken or drawn among more; with the current query it did not, taking the 4
-hardest of 100 (38.3 AR@1) or drawing 4 among the 16 hardest (38.8, with a lower loss). Drawing also
-varies a query's negatives from epoch to epoch. Unlike LCPR's code there is no cache of past negatives
-and a tuple is never skipped, so every step keeps the fixed batch of 1 + positives + negatives. Positives
-stay the split's. The draws come from a generator seeded by (seed, epoch, step), and the cache from the
-weights at the start of the epoch, so `--resume` continues exactly.
+Unlike LCPR's code there is no cache of past negatives and a tuple is never skipped, so every step keeps the
+fixed batch of 1 + positives + negatives. Positives stay the split's. The draws come from a generator seeded
+by (seed, epoch, step), and the cache from the weights at the start of the epoch, so `--resume` continues
+exactly.
 """
 
 from __future__ import annotations
@@ -31,7 +27,7 @@ import torch
 from ..benchmark.files import load_manifest, load_set
 from ..data import FrameSource
 from ..errors import EINetError
-from .descriptors import describe
+from ..runs import describe
 
 
 class NegativeMiner:

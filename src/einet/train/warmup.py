@@ -1,5 +1,6 @@
-"""A model's warm-up stage (`PlaceModel.warmup`; EINet's: its camera branch learns depth from the LiDAR) before
-the first epoch: `warmup_steps` steps of `model.warmup_loss`, one training frame each, with an Adam of its own.
+"""A model's warm-up stage (`PlaceModel.warmup`; EINet's: its camera branch learns depth from the LiDAR),
+which the trainer runs before the first epoch of a fresh run: `warmup_steps` steps of `model.warmup_loss`,
+one training frame each, with an Adam of its own.
 
 The frames are those of the split's training tuples (queries and their database partners, never a test
 query) in an order seeded by the run's seed. Under torchrun every process takes the same steps, and
@@ -15,9 +16,10 @@ import torch
 from tqdm import tqdm
 
 from ..data import FrameDataset, FrameSource, frame_loader
+from ..runs import to_device
 from ..spec import request_for
 from .config import TrainConfig
-from .distributed import to_device
+from .steps import take_steps
 
 
 def warm_up(model, source: FrameSource, tuples: list[list[str]], cfg: TrainConfig, device: torch.device,
@@ -30,14 +32,11 @@ def warm_up(model, source: FrameSource, tuples: list[list[str]], cfg: TrainConfi
     request = request_for(model, keys=model.warmup_inputs)
     batches = frame_loader(FrameDataset(source, tokens, request), 1, cfg.workers, device)
     optimizer = torch.optim.Adam(model.warmup_parameters(), lr=cfg.warmup_lr)
-    bar = tqdm(enumerate(batches), total=len(tokens), desc=f"{cfg.model} warm-up", disable=not progress)
-    for step, batch in bar:
-        batch = to_device(batch, device)
-        loss = model.warmup_loss(batch)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        bar.set_postfix(loss=f"{loss.item():.3f}")
+    bar = tqdm(batches, total=len(tokens), desc=f"{cfg.model} warm-up", disable=not progress)
+
+    def log(step: int, losses: dict) -> None:
         if writer is not None:
-            writer.add_scalar("warmup/loss", loss.item(), step)
+            writer.add_scalar("warmup/loss", losses["total"].item(), step)
+
+    take_steps(bar, lambda batch: {"total": model.warmup_loss(to_device(batch, device))}, optimizer, log)
     return time.perf_counter() - started

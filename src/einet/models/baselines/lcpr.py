@@ -8,8 +8,9 @@ over height by a VertConv, the image and LiDAR column sequences concatenated and
 self-attention (4 heads, residual, no FFN, no norm, no positional encoding), the result broadcast over height
 and added back to each branch. Head: a VertConv 512 -> 256 per modality, a NetVLADLoupe each (32 clusters ->
 128, gated, BatchNorm), concatenated, ECA channel attention, L2 -> 256-d. Loss: LCPR's triplet margin loss
-(plain L2, the feature-closest positive, mean over negatives, margin 0.5); its online hard-negative mining is
-replaced by the split's pre-sampled tuples, which every model here trains on.
+(plain L2, the feature-closest positive, mean over negatives, margin 0.5). Its online hard-negative mining is
+its recipe's `negatives="mined"` (einet.train.mining); the paper-common recipe trains on the split's
+pre-sampled tuples instead.
 """
 
 from __future__ import annotations
@@ -47,8 +48,8 @@ class LCPRConfig:
 PRESETS = {"paper": LCPRConfig(pretrained=True),  # ImageNet ResNet-18, as the original
            "tiny": LCPRConfig(image_height=64, image_width=176, column_pool=4, head_dim=64, clusters=8,
                               branch_dim=32),
-           # Trains on a CPU in the learning benchmark (benchmarks/train_step.py: over 5x cheaper a step than
-           # tiny): 96 x 32 images, ResNet-10 at half ResNet-18's widths, 132 range-image columns.
+           # Sized to train on a CPU (the learning study; step costs in docs/learning.md): 96 x 32 images,
+           # ResNet-10 at half ResNet-18's widths, 132 range-image columns.
            "cpu": LCPRConfig(image_height=32, image_width=96, encoder="resnet10_half", column_pool=8, head_dim=64,
                              clusters=8, branch_dim=32)}
 

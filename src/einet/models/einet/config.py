@@ -69,12 +69,11 @@ PRESETS = {
                         cvt_heads=2, decoder_channels=(8, 16, 32, 64, 128), pseudo_range_height=64,
                         column_pool=4, d_model=64, ot_heads=2, ot_feedforward=128, cross_heads=2, clusters=8,
                         descriptor_dim=64),
-    # Trains on a CPU in the learning benchmark (benchmarks/train_step.py: about 10x cheaper a step than tiny):
-    # every module of the paper's structure, with 64 x 32 images, a ResNet-10 encoder at half ResNet-18's
-    # widths (one basic block per stage), a lighter decoder, a 32-row pseudo range image and 132 columns.
-    # 32 image rows over a camera's ~39 degrees already match the pseudo range image's 32 rows over 40, and
-    # 64 columns give each of its 132 columns over two pixels: larger images cost without adding to what the
-    # OT module reads (96 x 64 images: 1.8x the step; docs/learning.md).
+    # Sized to train on a CPU (the learning study; step costs in docs/learning.md): every module of the
+    # paper's structure, with 64 x 32 images, a ResNet-10 encoder at half ResNet-18's widths (one basic block
+    # per stage), a lighter decoder, a 32-row pseudo range image and 132 columns. 32 image rows over a
+    # camera's ~39 degrees match the pseudo range image's 32 rows over 40, and 64 columns give each of its 132
+    # columns over two pixels: larger images cost without adding to what the OT module reads.
     "cpu": EINetConfig(image_height=32, image_width=64, encoder="resnet10_half", cvt_grid=(1, 2), cvt_blocks=1,
                        cvt_heads=2, decoder_channels=(4, 8, 16, 32, 64), pseudo_range_height=32,
                        column_pool=8, d_model=64, ot_heads=2, ot_feedforward=128, cross_heads=2, clusters=8,

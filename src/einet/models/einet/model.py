@@ -7,7 +7,7 @@ pseudo range image and the deepest encoder features (for PoseNet). Training also
 
 The warm-up stage (`einet train --warmup-steps N`, our addition, not the paper's): the camera branch alone
 learns depth from the LiDAR (L_d), one frame a step, before the joint training, so that the pseudo range
-image shows the scene from the first joint step. On the learning benchmark's short CPU schedule it makes
+image shows the scene from the first joint step. On the learning study's short CPU schedule it makes
 place recognition worse (docs/learning.md). EINet-rL (no L_d) has no warm-up stage.
 """
 

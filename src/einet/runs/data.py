@@ -1,19 +1,37 @@
-"""The training tuples of a NUSC-PR split, and the check that a split and a cache come from the same data."""
+"""`RunData`: the data a run reads (a dataroot, a NUSC-PR split, the split's preprocessing cache), and the
+check that the three come from the same dataset."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
-from ..benchmark.files import load_manifest, load_set
+from ..benchmark.files import load_manifest
+from ..data import CachedFrames
 from ..errors import EINetError
-from ..nuscenes import NuScenesReader
+from ..nuscenes import NuScenesReader, dataset_fingerprint
 from ..preprocess.cache import load_cache_manifest
+
+
+@dataclass(frozen=True)
+class RunData:
+    dataroot: str | Path
+    version: str | None
+    split: str | Path
+    cache: str | Path
+
+    def reader(self) -> NuScenesReader:
+        return NuScenesReader(self.dataroot, self.version)
+
+    def frames(self, reader: NuScenesReader | None = None) -> CachedFrames:
+        """The cache's frames, once split, cache and dataroot are checked to be of one dataset."""
+        reader = reader or self.reader()
+        check_same_data(reader, self.split, self.cache)
+        return CachedFrames(reader, self.cache)
 
 
 def check_same_data(reader: NuScenesReader, split_dir: str | Path, cache: str | Path) -> None:
     """Refuse a split and a cache (or either and the dataroot) made from different data, naming both sides."""
-    from ..nuscenes import dataset_fingerprint
-
     split_print = load_manifest(split_dir)["dataset_fingerprint"]
     manifest = load_cache_manifest(cache)
     cache_print = manifest.get("dataset_fingerprint")
@@ -24,13 +42,3 @@ def check_same_data(reader: NuScenesReader, split_dir: str | Path, cache: str | 
     if split_print != here:
         raise EINetError(f"split {split_dir} and cache {cache} (data fingerprint {split_print}) were not made "
                          f"from {reader.dataroot}/{reader.version} (fingerprint {here})")
-
-
-def training_tuples(split_dir: str | Path, location: str | None = None) -> list[list[str]]:
-    """[query, positive..., negative...] token lists of a split's training queries."""
-    manifest = load_manifest(split_dir)
-    out = []
-    for loc in [location] if location else manifest["config"]["locations"]:
-        s = load_set(split_dir, loc, "train")
-        out += [[q, *p, *n] for q, p, n in zip(s.tokens, s.positives, s.negatives)]
-    return out

@@ -1,4 +1,9 @@
-"""Helpers shared by the benchmarks: machine description, result tables, JSON output, subprocess timing."""
+"""The benchmarks' one harness: how a figure is timed, the machine it ran on, the table it prints, the JSON it
+writes (benchmarks/results/<name>.json, schema below), and worlds made for a run.
+
+Every result file holds {"schema": SCHEMA, "benchmark": NAME, "machine": {python, platform, cpus,
+processor}, ...the benchmark's own figures}; tests/test_benchmarks.py checks the committed ones.
+"""
 
 from __future__ import annotations
 
@@ -9,14 +14,52 @@ import platform
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
+import numpy as np
+
 RESULTS = Path(__file__).resolve().parent / "results"
+SCHEMA = "einet-benchmark/1"
+MACHINE_KEYS = ("python", "platform", "cpus", "processor")
 
 
 def machine() -> dict:
     return {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count(),
             "processor": platform.processor() or platform.machine()}
+
+
+def timed(fn, repeat: int, warmup: int = 1, sync=None) -> list[float]:
+    """Seconds of each of `repeat` calls of fn() after `warmup` untimed ones; `sync()` (e.g. a CUDA
+    synchronise) runs before each clock reading, so asynchronous work is counted where it happens."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeat):
+        if sync is not None:
+            sync()
+        start = time.perf_counter()
+        fn()
+        if sync is not None:
+            sync()
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def median_ms(fn, repeat: int, warmup: int = 1, sync=None) -> float:
+    """The median of `timed` in milliseconds."""
+    return 1000 * float(np.median(timed(fn, repeat, warmup, sync)))
+
+
+@contextlib.contextmanager
+def stopwatch():
+    """`with stopwatch() as clock: ...` then clock["seconds"]: the wall time of one block."""
+    clock = {"seconds": 0.0}
+    start = time.perf_counter()
+    try:
+        yield clock
+    finally:
+        clock["seconds"] = time.perf_counter() - start
 
 
 def print_table(title: str, header: list[str], rows: list[list]) -> None:
@@ -29,12 +72,11 @@ def print_table(title: str, header: list[str], rows: list[list]) -> None:
 
 
 def save(name: str, payload: dict, out: Path | None = None) -> Path:
-    """Write payload, with the machine's description, to `out` or benchmarks/results/NAME.json."""
+    """Write payload in the schema to `out` or benchmarks/results/NAME.json."""
     from einet.io import write_json
 
-    RESULTS.mkdir(exist_ok=True)
     path = out or RESULTS / f"{name}.json"
-    write_json(path, {"machine": machine(), **payload})
+    write_json(path, {"schema": SCHEMA, "benchmark": name, "machine": machine(), **payload})
     return path
 
 

@@ -8,7 +8,7 @@ from tqdm import tqdm
 
 from ..data import FrameDataset, FrameSource, frame_loader
 from ..spec import request_for
-from .distributed import to_device
+from .device import to_device
 
 
 def describe(model, source: FrameSource, tokens: list[str], batch_size: int = 8, progress: str | None = None,

@@ -1,4 +1,5 @@
-"""Checkpoints: weights and optimiser tensors as safetensors, everything else as JSON, written atomically.
+"""Checkpoint files (read and written through `Run`): weights and optimiser tensors as safetensors, everything
+else as JSON, written atomically.
 
     RUN/checkpoints/epoch_<e>.safetensors   model.* and optimizer.<param>.<state> tensors, rng.torch
     RUN/checkpoints/epoch_<e>.json          epoch, step, model, preset, configs, scheduler state, RNG states
@@ -21,7 +22,7 @@ from ..errors import EINetError
 from ..io import atomic_path, read_json, write_json
 
 
-def _paths(run: Path, epoch: int) -> tuple[Path, Path]:
+def checkpoint_paths(run: Path, epoch: int) -> tuple[Path, Path]:
     folder = run / "checkpoints"
     return folder / f"epoch_{epoch:03d}.safetensors", folder / f"epoch_{epoch:03d}.json"
 
@@ -33,7 +34,7 @@ def save_checkpoint(run: Path, epoch: int, step: int, model, optimizer, schedule
         for name, value in state.items():
             tensors[f"optimizer.{index}.{name}"] = torch.as_tensor(value).contiguous()
     tensors["rng.torch"] = torch.get_rng_state()
-    weights, info = _paths(run, epoch)
+    weights, info = checkpoint_paths(run, epoch)
     weights.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(weights) as tmp:
         save_file(tensors, str(tmp))
@@ -42,14 +43,9 @@ def save_checkpoint(run: Path, epoch: int, step: int, model, optimizer, schedule
     return weights
 
 
-def latest_epoch(run: Path) -> int | None:
-    found = sorted((run / "checkpoints").glob("epoch_*.json"))
-    return int(found[-1].stem.split("_")[1]) if found else None
-
-
 def load_checkpoint(run: Path, epoch: int, model, optimizer=None, scheduler=None, expect: dict | None = None) -> dict:
     """Restore into model (and optimiser, schedule, RNGs); refuses another model or preset, naming both."""
-    weights, info_path = _paths(run, epoch)
+    weights, info_path = checkpoint_paths(run, epoch)
     info = read_json(info_path, "checkpoint record", "delete this epoch's two files and resume from the one before")
     try:
         tensors = load_file(str(weights))

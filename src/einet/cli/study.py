@@ -1,0 +1,151 @@
+"""`einet study learning|init|camera-depth|loss-scale|figures`: the research studies behind docs/learning.md."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .common import add_workers_arg
+from .options import comma_list
+
+WORK = "data/learning"
+
+
+def _work_arg(p) -> None:
+    p.add_argument("--work", type=Path, default=Path(WORK),
+                   help=f"the study's folder: world, split, caches, runs, scores (default: {WORK})")
+
+
+def register(sub) -> None:
+    from ..experiments.learning.config import SCHEDULES, VARIANTS
+
+    p = sub.add_parser("study", help="the learning study and its probes (docs/learning.md)",
+                       description="Research studies on the `medium` synthetic world: what the models learn, "
+                                   "what they score untrained, what EINet's camera branch gives. Each reuses the "
+                                   "study's folder (--work): nothing is made twice.")
+    cmds = p.add_subparsers(dest="study_command", metavar="STUDY", required=True)
+    s = cmds.add_parser("learning", help="train every row for every seed; the table, the targets, the curves",
+                        description="Train OT, LCPR, EINet, EINet-rL and EINet-rC (or variants) on the medium "
+                                    "world's strict split, three seeds each, one recipe; score the last epoch on the "
+                                    "test queries beside the training-free floor. Writes OUT/learning[-TAG]."
+                                    "{json,md,png}. Stopped and started again, it continues.")
+    _work_arg(s)
+    s.add_argument("--out", type=Path, default=Path(WORK) / "report", help="report folder (default: WORK/report)")
+    s.add_argument("--seeds", type=comma_list(int), default=(0, 1, 2), metavar="A,B,...",
+                   help="seeds (comma-separated; default: 0,1,2)")
+    s.add_argument("--models", type=comma_list(), default=tuple(SCHEDULES), metavar="A,B,...",
+                   help=f"rows: models or variants ({', '.join(VARIANTS)}) (comma-separated; default: "
+                        f"{','.join(SCHEDULES)})")
+    s.add_argument("--jobs", type=int, default=0, metavar="N", help="runs trained at once, one torch thread each "
+                                                                     "(default: 0, one per core)")
+    s.add_argument("--tag", default="", help="name the report learning-TAG (a comparison of variants)")
+    add_workers_arg(s, pool=True)
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(func=run_learning)
+
+    i = cmds.add_parser("init", help="test AR@N of rows at their initialisation (what training adds)")
+    _work_arg(i)
+    i.add_argument("--models", type=comma_list(), default=("ot", "einet"), metavar="A,B,...",
+                   help="rows (comma-separated; default: ot,einet)")
+    i.add_argument("--seeds", type=comma_list(int), default=(0, 1), metavar="A,B,...",
+                   help="seeds (comma-separated; default: 0,1)")
+    i.add_argument("--out", type=Path, default=None, help="write the results as JSON here")
+    i.set_defaults(func=run_init)
+
+    c = cmds.add_parser("camera-depth", help="trained EINet runs: depth error and each branch's token spread")
+    _work_arg(c)
+    c.add_argument("--runs", type=comma_list(), required=True, metavar="A,B,...", help="EINet run folders")
+    c.add_argument("--frames", type=int, default=32, metavar="N", help="validation queries measured (default: 32)")
+    c.add_argument("--out", type=Path, default=None, help="write the results as JSON here")
+    c.set_defaults(func=run_camera_depth)
+
+    g = cmds.add_parser("loss-scale", help="the gradient each EINet loss term sends into the camera encoder")
+    _work_arg(g)
+    g.add_argument("--tuples", type=int, default=8, metavar="N", help="training tuples measured (default: 8)")
+    g.add_argument("--out", type=Path, default=None, help="write the results as JSON here")
+    g.set_defaults(func=run_loss_scale)
+
+    f = cmds.add_parser("figures", help="draw the learning curves of every learning[-TAG].json in a folder",
+                        description="What `make docs` runs: RESULTS/learning[-TAG].json -> OUT/learning[-TAG].png.")
+    f.add_argument("--results", type=Path, required=True, help="folder of learning[-TAG].json")
+    f.add_argument("--out", type=Path, required=True, help="folder for the PNGs")
+    f.set_defaults(func=run_figures)
+
+
+def run_learning(args) -> int:
+    from ..experiments.learning.config import LearningConfig
+    from ..experiments.learning.report import markdown
+    from ..experiments.learning.run import run_learning as run
+
+    cfg = LearningConfig(seeds=args.seeds, models=args.models, jobs=args.jobs, workers=args.workers, tag=args.tag)
+    payload = run(args.work, args.out, cfg, progress=not args.quiet)
+    print(markdown(payload))
+    print("written " + ", ".join(payload["written"]))
+    return 0
+
+
+def _table(title: str, header: list[str], rows: list[list]) -> None:
+    print(f"{title}\n\n| " + " | ".join(header) + " |\n|" + "---|" * len(header))
+    for row in rows:
+        print("| " + " | ".join(map(str, row)) + " |")
+
+
+def _written(results, out: Path | None) -> None:
+    if out is not None:
+        from ..io import write_json
+
+        write_json(out, {"results": results})
+        print(f"\nwritten {out}")
+
+
+def run_init(args) -> int:
+    from ..experiments.learning.config import NS
+    from ..experiments.learning.runs import init_scores
+    from ..experiments.learning.workspace import LearningWorkspace
+
+    ws = LearningWorkspace(args.work)
+    results = [init_scores(ws, m, s) for m in args.models for s in args.seeds]
+    _table("The learning study's rows at their initialisation: test AR@N (%)",
+           ["model", "seed", *[f"AR@{n}" for n in NS]],
+           [[r["model"], r["seed"], *[f"{r[f'ar@{n}']:.1f}" for n in NS]] for r in results])
+    _written(results, args.out)
+    return 0
+
+
+def run_camera_depth(args) -> int:
+    from ..experiments.learning.probes import camera_depth
+    from ..experiments.learning.workspace import LearningWorkspace
+
+    results = camera_depth(LearningWorkspace(args.work), [Path(r) for r in args.runs], args.frames)
+    _table(f"EINet's camera branch after training, {args.frames} validation queries",
+           ["run", "warm-up steps", "depth abs rel", "camera token spread", "LiDAR token spread"],
+           [[r["run"], r["warmup_steps"], f"{r['depth_abs_rel']:.3f}", f"{r['camera_token_spread']:.4f}",
+             f"{r['lidar_token_spread']:.4f}"] for r in results])
+    _written(results, args.out)
+    return 0
+
+
+def run_loss_scale(args) -> int:
+    from ..experiments.learning.probes import TERMS, loss_scale
+    from ..experiments.learning.workspace import LearningWorkspace
+
+    results = loss_scale(LearningWorkspace(args.work), args.tuples)
+    _table(f"EINet (cpu preset, initialisation) on {args.tuples} training tuples: |grad| into the camera encoder "
+           "of each weighted term, and the terms' values",
+           ["reduction", *[f"|grad| {t}" for t in TERMS], "|grad| triplet -> OT-L", *[f"{t} value" for t in TERMS]],
+           [[red, *[f"{m[t]:.3g}" for t in TERMS], f"{m['triplet_lidar_branch']:.3g}",
+             *[f"{m[t + '_value']:.3g}" for t in TERMS]] for red, m in results.items()])
+    _written(results, args.out)
+    return 0
+
+
+def run_figures(args) -> int:
+    from ..errors import EINetError
+    from ..experiments.learning.report import curve_figure
+
+    found = sorted([*args.results.glob("learning.json"), *args.results.glob("learning-*.json")])
+    if not found:
+        raise EINetError(f"{args.results}: no learning.json or learning-TAG.json to draw")
+    for path in found:
+        print(f"written {curve_figure(json.loads(path.read_text()), args.out / f'{path.stem}.png')}")
+    return 0

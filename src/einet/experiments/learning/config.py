@@ -1,0 +1,96 @@
+"""The learning study's rows and schedules, and its config: the seed and variant axes.
+
+A row is a registered model (its CPU preset, or OT's tiny one) or a named variant of one (config overrides and
+schedule changes), trained with one recipe for every row (Adam, x0.5 decays, the split's negatives): only the
+model changes. The schedules are sized from `benchmarks/train_step.py` and the cost of a validation pass, so
+that three seeds of every model fit a 2-core machine in about an hour and each curve levels off
+(docs/learning.md says which row answered which question).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ...errors import EINetError
+from ...spec import ImageSize
+
+VERSION = "v1.0-trainval"
+LOCATION = "boston-seaport"
+NS = (1, 5, 10, 20)
+# OT's steps are cheap, the fusion models' cost more; the last epoch or two run at half the learning rate.
+SCHEDULES = {
+    "ot": dict(preset="tiny", epochs=4, steps_per_epoch=400, lr=1e-4, lr_step=2),
+    "lcpr": dict(preset="cpu", epochs=3, steps_per_epoch=200, lr=1e-4, lr_step=2),
+    "einet": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
+    "einet_rl": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
+    "einet_rc": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
+}
+OT_STEPS = {k: SCHEDULES["ot"][k] for k in ("epochs", "steps_per_epoch")}
+# name -> (model, config overrides, schedule changes).
+VARIANTS = {
+    "einet_264": ("einet", {"column_pool": 4}, {}),  # the range-image columns as OT's tiny preset reads them
+    "einet_clamp": ("einet", {"pseudo_outside": "clamp"}, {}),  # camera points outside the LiDAR's field of view
+    "einet_wide": ("einet", {"pseudo_fov_deg": (25.0, -30.0)}, {}),
+    "einet_sum": ("einet", {"depth_reduction": "sum", "reprojection_reduction": "sum"}, {}),  # as the paper prints
+    "einet_warmup": ("einet", {}, {"warmup_steps": 400}),  # the camera branch learns depth first
+    "einet_96x64": ("einet", {"image_height": 64, "image_width": 96, "cvt_grid": (2, 3)}, {"epochs": 2}),
+    # The fusion models on OT's schedule: how they rank when each gets as many tuples as OT.
+    **{f"{m}_long": (m, {}, OT_STEPS) for m in ("lcpr", "einet", "einet_rl", "einet_rc")},
+    **{f"einet_lr{lr}": ("einet", {}, {"lr": float(lr)}) for lr in ("3e-5", "5e-5", "3e-4", "1e-3")},
+    "einet_long_warmup": ("einet", {}, {**OT_STEPS, "warmup_steps": 400}),
+    # Twice OT's schedule: where each curve levels off.
+    **{f"{m}_xlong": (m, {}, {**OT_STEPS, "epochs": 2 * OT_STEPS["epochs"]}) for m in ("ot", "lcpr", "einet")},
+}
+# A row whose schedule starts as another's continues from that row's last checkpoint instead of training the
+# shared epochs again: the epochs' tuple orders and the checkpoints' RNG states make it the same training.
+CONTINUES = {"ot_xlong": "ot", **{f"{m}_xlong": f"{m}_long" for m in ("lcpr", "einet")}}
+FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
+CACHE_SIZE = ImageSize(64, 32)  # EINet's CPU preset's working resolution (the other models resize at load)
+
+
+@dataclass(frozen=True)
+class Row:
+    name: str
+    model: str
+    overrides: dict
+    schedule: dict
+
+    @property
+    def steps(self) -> int:
+        return self.schedule["epochs"] * self.schedule["steps_per_epoch"]
+
+    @property
+    def cache_size(self) -> ImageSize:
+        """The working resolution the row's cache must have: a variant's own image size, else the study's."""
+        return ImageSize(self.overrides.get("image_width", CACHE_SIZE.width),
+                         self.overrides.get("image_height", CACHE_SIZE.height))
+
+
+def row(name: str) -> Row:
+    """A registered model's row or a variant's; EINetError naming the choices otherwise."""
+    model, overrides, changes = VARIANTS.get(name, (name, {}, {}))
+    if model not in SCHEDULES:
+        raise EINetError(f"learning study: unknown model or variant {name!r}; choose among "
+                         f"{', '.join([*SCHEDULES, *VARIANTS])}")
+    return Row(name, model, overrides, {**SCHEDULES[model], **changes})
+
+
+@dataclass(frozen=True)
+class LearningConfig:
+    seeds: tuple[int, ...] = (0, 1, 2)  # the seed axis: every row is trained once per seed
+    models: tuple[str, ...] = tuple(SCHEDULES)  # the variant axis: models or VARIANTS names
+    jobs: int = 0  # runs trained at once, one torch thread each (0: one per core)
+    workers: int = -1  # processes for the world and the caches (-1: einet.machine.pool_workers())
+    tag: str = ""  # the report's name: learning-TAG (a comparison of variants) instead of learning
+    rows: tuple[Row, ...] = field(init=False)
+
+    def __post_init__(self):
+        if not self.seeds or not self.models:
+            raise EINetError("learning study: give at least one seed and one model")
+        if min(self.seeds) < 0:
+            raise EINetError(f"learning study: seeds are >= 0, got {self.seeds}")
+        object.__setattr__(self, "rows", tuple(row(name) for name in self.models))
+
+    @property
+    def name(self) -> str:
+        return f"learning-{self.tag}" if self.tag else "learning"

@@ -1,0 +1,116 @@
+"""The learning study's report: the table of test AR@N over seeds, the verdicts on its targets, the learning
+curves. Everything is computed from the payload (learning*.json), so a figure can be drawn again from a
+committed result alone (`make docs`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ...io import write_bytes, write_json
+from .config import FLOOR, LOCATION, NS, SCHEDULES, LearningConfig
+from .runs import recall
+
+
+def summarise(cfg: LearningConfig, done: dict, floor: dict) -> dict:
+    """The payload of a finished study: done[(row, seed)] from `one_run`, floor[name] from `floor_scores`."""
+    table = []
+    for r in cfg.rows:
+        ar = {n: [recall(done[r.name, s]["test"], n) for s in cfg.seeds] for n in NS}
+        table.append({"model": r.name, "overrides": r.overrides, "preset": r.schedule["preset"], "steps": r.steps,
+                      "warmup_steps": r.schedule.get("warmup_steps", 0),
+                      "train_minutes": float(np.mean([done[r.name, s]["train_minutes"] for s in cfg.seeds])),
+                      "run_minutes_this_invocation": [done[r.name, s]["minutes_this_invocation"] for s in cfg.seeds],
+                      **{f"ar@{n}": ar[n] for n in NS}})
+    curves = {r.name: [{k: done[r.name, s][k] for k in ("seed", "steps", "val_ar1")} for s in cfg.seeds]
+              for r in cfg.rows}
+    spread, targets = check_targets(table, recall(floor["handcrafted_fusion"]["test"], 1))
+    queries = floor[FLOOR[0]]["test"]["locations"][LOCATION]
+    return {"seeds": list(cfg.seeds), "schedules": {r.name: r.schedule for r in cfg.rows}, "table": table,
+            "curves": curves, "floor": {f"{n}/{q}": {str(k): recall(res, k) for k in NS}
+                                        for n, sets in floor.items() for q, res in sets.items()},
+            "queries": {k: queries[k] for k in ("queries", "queries_without_ground_truth")},
+            "spread_ar1": spread, "targets": targets}
+
+
+def compared_rows(table: list[dict]) -> dict[str, dict]:
+    """The row the targets compare for each model: its longest schedule in the table (`_xlong`, twice OT's
+    steps; `_long`, OT's; else its own), so that a steps comparison compares every model on the same steps."""
+    rows = {e["model"]: e for e in table}
+    picked = {m: next((rows[r] for r in (f"{m}_xlong", f"{m}_long", m) if r in rows), None) for m in SCHEDULES}
+    return {m: e for m, e in picked.items() if e is not None}
+
+
+def check_targets(table: list[dict], fusion: float) -> tuple[dict, dict]:
+    """The targets on the table's test AR@1 (seed spread = max - min); "not measured" where a model they
+    compare is not in the table."""
+    spread = {e["model"]: float(np.max(e["ar@1"]) - np.min(e["ar@1"])) for e in table}
+    rows = compared_rows(table)
+    mean1 = {m: float(np.mean(e["ar@1"])) for m, e in rows.items()}
+    targets = {
+        # One seed has no spread to judge: "not measured", not a pass.
+        "seed spread of AR@1 <= 3 points": {e["model"]: spread[e["model"]] <= 3 if len(e["ar@1"]) > 1
+                                            else "not measured (one seed)" for e in table},
+        "EINet above LCPR and OT": (mean1["einet"] > max(mean1["lcpr"], mean1["ot"])
+                                    if {"einet", "lcpr", "ot"} <= set(mean1) else "not measured"),
+        "ablation order (EINet > EINet-rC > EINet-rL)": " > ".join(rows[m]["model"] for m in sorted(
+            (m for m in ("einet", "einet_rc", "einet_rl") if m in mean1), key=lambda m: -mean1[m])),
+        "EINet at or above the training-free fusion": mean1["einet"] >= fusion if "einet" in mean1 else "not measured",
+    }
+    return spread, targets
+
+
+def markdown(payload: dict) -> str:
+    """The table (mean ± std over seeds) with the training-free rows, and the verdicts."""
+    seeds = payload["seeds"]
+
+    def cell(values: list[float]) -> str:
+        return f"{np.mean(values):.1f} ± {np.std(values, ddof=1):.1f}" if len(values) > 1 else f"{values[0]:.1f}"
+
+    header = ["method", "preset", "steps (warm-up + tuples)", "train min", *[f"AR@{n}" for n in NS]]
+    rows = [[e["model"], e["preset"], f"{e['warmup_steps']} + {e['steps']}" if e["warmup_steps"] else e["steps"],
+             f"{e['train_minutes']:.1f}", *[cell(e[f"ar@{n}"]) for n in NS]] for e in payload["table"]]
+    rows += [[f"{name} (training-free)", "", "", "", *[f"{payload['floor'][f'{name}/test'][str(n)]:.1f}" for n in NS]]
+             for name in FLOOR]
+    over = "mean ± std over seeds" if len(seeds) > 1 else "seed"
+    q = payload.get("queries")  # absent from results made before the study recorded it
+    counted = f"{q['queries']} test queries of {LOCATION} ({q['queries_without_ground_truth']} without a " \
+              "database frame within 9 m)" if q else f"the test queries of {LOCATION}"
+    title = f"Learning study: test AR@N (%), {over} {seeds}; {counted}"
+    lines = [title, "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
+    lines += ["", *[f"- {name}: {value}" for name, value in payload["targets"].items()]]
+    return "\n".join(lines) + "\n"
+
+
+def curve_figure(payload: dict, out: Path) -> Path:
+    """Validation AR@1 against training steps per row (mean over seeds, min-max band), the floor as lines."""
+    from ...io.figures import pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9.5, 4.5))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for colour, (model, runs) in zip(colours, payload["curves"].items()):
+        steps = np.array(runs[0]["steps"])
+        values = np.array([r["val_ar1"] for r in runs])
+        label = f"{model} (mean of {len(runs)} seeds)" if len(runs) > 1 else f"{model} (seed {runs[0]['seed']})"
+        ax.plot(steps, values.mean(0), color=colour, marker="o", label=label)
+        ax.fill_between(steps, values.min(0), values.max(0), color=colour, alpha=0.2)
+    for style, name in zip(("--", ":", "-."), FLOOR):
+        ax.axhline(payload["floor"][f"{name}/val"]["1"], color="grey", linestyle=style, label=f"{name} (training-free)")
+    ax.set_xlabel("training steps (tuples of 1 query + 2 positives + 4 negatives)")
+    ax.set_ylabel("validation AR@1 (%)")
+    ax.set_title(f"Learning curves: medium world, {LOCATION}, strict protocol\n(band: min-max over seeds)", fontsize=10)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the axes: no curve hidden
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, out, dpi=100)
+
+
+def write_report(payload: dict, out: Path, name: str) -> list[Path]:
+    """OUT/NAME.json, NAME.md and NAME.png."""
+    out = Path(out)
+    write_json(out / f"{name}.json", payload)
+    write_bytes(out / f"{name}.md", markdown(payload).encode())
+    return [out / f"{name}.json", out / f"{name}.md", curve_figure(payload, out / f"{name}.png")]

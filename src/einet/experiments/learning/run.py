@@ -1,0 +1,57 @@
+"""`einet study learning`: every (row, seed) run and the training-free floor, side by side, then the report."""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ...machine import usable_cores
+from .config import CACHE_SIZE, FLOOR, LearningConfig, row
+from .report import summarise, write_report
+from .runs import floor_scores, one_run, recall
+from .workspace import prepare
+
+
+def _one_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_learning(work: str | Path, out: str | Path, cfg: LearningConfig | None = None, progress: bool = True) -> dict:
+    """Prepare WORK, train and score every run (`cfg.jobs` at a time, each in its own process with one torch
+    thread: the small CPU presets gain little from a second thread, so runs side by side finish sooner, and a
+    run's numbers do not depend on the machine's core count), write OUT/<name>.{json,md,png}."""
+    cfg = cfg or LearningConfig()
+    started = time.perf_counter()
+    ws = prepare(work, {CACHE_SIZE, *(r.cache_size for r in cfg.rows)}, cfg.workers, progress)  # floor: CACHE_SIZE
+    prepared = time.perf_counter() - started
+    jobs = cfg.jobs or usable_cores()
+    # The fusion models' CPU-preset runs take longest: start them first so the cheap ones fill the gaps.
+    runs = sorted(((r.name, s) for r in cfg.rows for s in cfg.seeds),
+                  key=lambda key: row(key[0]).schedule["preset"] != "cpu")
+    done, floor = {}, {}
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=_one_thread) as pool:
+        futures = {pool.submit(one_run, ws.root, name, seed, progress and jobs == 1): (name, seed)
+                   for name, seed in runs}
+        futures.update({pool.submit(floor_scores, ws, name): name for name in FLOOR})
+        bar = tqdm(as_completed(futures), total=len(futures), desc="learning study", disable=not progress or jobs == 1)
+        for future in bar:
+            key, result = futures[future], future.result()
+            if isinstance(key, str):
+                floor[key] = result
+            else:
+                done[key] = result
+                tqdm.write(f"{key[0]} seed {key[1]}: test AR@1 {recall(result['test'], 1):.1f}, "
+                           f"{result['minutes_this_invocation']:.1f} min")
+    payload = summarise(cfg, done, floor)
+    # Runs and scores found in WORK are reused: this invocation's minutes cover only what it did (wall clock,
+    # `jobs` runs at a time); the training minutes (validation and evaluation excluded) come from the logs.
+    payload.update(minutes_this_invocation=(time.perf_counter() - started) / 60, minutes_preparing=prepared / 60,
+                   train_minutes_sum=float(sum(r["train_minutes"] for r in done.values())), jobs=jobs)
+    payload["written"] = [str(p) for p in write_report(payload, out, cfg.name)]
+    return payload

@@ -1,0 +1,119 @@
+"""The learning study's rows, verdicts and continuation (the training itself is too long for the suite: its
+results are docs/results/learning*.json, made by `einet study learning`)."""
+
+import json
+
+import pytest
+
+from einet.errors import EINetError
+from einet.experiments.learning.config import CACHE_SIZE, CONTINUES, NS, SCHEDULES, LearningConfig, row
+from einet.experiments.learning.report import check_targets, curve_figure, markdown
+from einet.experiments.learning.runs import continue_from
+from einet.experiments.learning.workspace import LearningWorkspace
+from einet.runs import Run
+from einet.spec import ImageSize
+
+
+def entry(model, ar1):
+    return {"model": model, "ar@1": ar1}
+
+
+def test_targets_compare_only_models_that_were_trained():
+    spread, targets = check_targets([entry("einet", [30, 31, 33]), entry("einet_sum", [20, 28, 21])], 80.0)
+    assert spread == {"einet": 3.0, "einet_sum": 8.0}
+    assert targets["seed spread of AR@1 <= 3 points"] == {"einet": True, "einet_sum": False}
+    assert targets["EINet above LCPR and OT"] == "not measured"  # a variant comparison: no LCPR, no OT
+    assert targets["EINet at or above the training-free fusion"] is False
+    _, targets = check_targets([entry("einet", [30]), entry("einet_lr3e-4", [23])], 80.0)
+    one_seed = "not measured (one seed)"
+    assert targets["seed spread of AR@1 <= 3 points"] == {"einet": one_seed, "einet_lr3e-4": one_seed}
+    table = [entry("ot", [40, 41, 42]), entry("lcpr", [20, 21, 22]), entry("einet", [45, 44, 46]),
+             entry("einet_rl", [30, 30, 30]), entry("einet_rc", [35, 35, 35])]
+    _, targets = check_targets(table, 44.0)
+    assert targets["EINet above LCPR and OT"] is True
+    assert targets["ablation order (EINet > EINet-rC > EINet-rL)"] == "einet > einet_rc > einet_rl"
+    assert targets["EINet at or above the training-free fusion"] is True
+
+
+def test_the_steps_comparison_compares_the_models_on_ots_schedule():
+    assert row("einet_long").steps == row("ot").steps
+    table = [entry("ot", [40, 41, 42]), entry("lcpr_long", [43, 43, 43]), entry("einet", [45, 44, 46]),
+             entry("einet_long", [42, 42, 42]), entry("einet_rl_long", [30, 30, 30])]
+    _, targets = check_targets(table, 80.0)
+    assert targets["EINet above LCPR and OT"] is False  # einet_long's 42 against lcpr_long's 43, not einet's 45
+    assert targets["ablation order (EINet > EINet-rC > EINet-rL)"] == "einet_long > einet_rl_long"
+    table = [entry("ot_xlong", [40, 41, 42]), entry("lcpr_xlong", [43, 43, 43]), entry("einet_xlong", [44, 45, 46])]
+    _, targets = check_targets(table, 80.0)
+    assert targets["EINet above LCPR and OT"] is True  # twice OT's steps: the _xlong rows are compared
+
+
+def test_each_row_gets_a_cache_at_its_models_working_resolution(tmp_path):
+    from einet.models import create_model
+
+    assert create_model("einet", preset="cpu").input_spec.image == CACHE_SIZE  # the study's cache fits EINet
+    assert row("einet").cache_size == row("ot").cache_size == CACHE_SIZE
+    assert row("einet_96x64").cache_size == ImageSize(96, 64)
+    assert LearningWorkspace(tmp_path).cache(ImageSize(96, 64)).name == "cache-96x64"
+
+
+def test_the_config_names_its_axes_and_refuses_unknown_rows():
+    cfg = LearningConfig(seeds=(0, 1), models=("ot", "einet_sum"), tag="loss")
+    assert [r.name for r in cfg.rows] == ["ot", "einet_sum"] and cfg.name == "learning-loss"
+    assert cfg.rows[1].overrides == {"depth_reduction": "sum", "reprojection_reduction": "sum"}
+    with pytest.raises(EINetError, match="unknown model or variant 'einet_huge'"):
+        LearningConfig(models=("einet_huge",))
+    with pytest.raises(EINetError, match="at least one seed"):
+        LearningConfig(seeds=())
+
+
+def test_a_continued_row_shares_its_bases_schedule_up_to_the_bases_last_epoch():
+    for name, base in CONTINUES.items():
+        longer, shorter = row(name), row(base)
+        assert (longer.model, longer.overrides) == (shorter.model, shorter.overrides)
+        assert longer.schedule["epochs"] > shorter.schedule["epochs"]
+        assert {**longer.schedule, "epochs": 0} == {**shorter.schedule, "epochs": 0}
+
+
+def _fake_run(path, epoch: int = 2) -> Run:
+    (path / "checkpoints").mkdir(parents=True)
+    (path / "checkpoints" / f"epoch_{epoch:03d}.json").write_text("{}")
+    (path / "checkpoints" / f"epoch_{epoch:03d}.safetensors").write_bytes(b"weights")
+    (path / "run.json").write_text('{"format": "einet-run/2", "model": "einet"}')
+    (path / "log.csv").write_text("epoch,loss,lr,seconds,val_ar@1,val_ar@5,val_ar@10,val_ar@20\n"
+                                  "1,1.0,0.0001,10,20,40,50,60\n2,0.8,5e-05,10\n")
+    return Run(path)
+
+
+def test_continuing_forks_the_base_and_fills_its_last_validation(tmp_path):
+    ws = LearningWorkspace(tmp_path)
+    base = _fake_run(ws.run("einet_long", 0))
+    dest = ws.run("einet_xlong", 0)
+    dest.parent.mkdir(parents=True)
+    with pytest.raises(EINetError, match="einet_long"):
+        continue_from(base, dest, ws)  # a base that was never scored
+    assert not dest.exists()
+    recall_at = {"1": 30.0, "5": 55.0, "10": 65.0, "20": 75.0}
+    scored = {"split": str(ws.split), "epoch": 2, "weights_sha256": base.weights_sha256(2),
+              "locations": {"boston-seaport": {"recall_at": recall_at}}}
+    base.eval_dir("val").mkdir()
+    (base.eval_dir("val") / "results.json").write_text(json.dumps({**scored, "weights_sha256": "stale"}))
+    with pytest.raises(EINetError, match="train and score that run first"):
+        continue_from(base, dest, ws)  # scores of other weights are not the base's
+    (base.eval_dir("val") / "results.json").write_text(json.dumps(scored))
+    run = continue_from(base, dest, ws)
+    assert sorted(p.name for p in run.path.iterdir()) == ["checkpoints", "log.csv", "run.json"]  # no eval-*
+    assert run.epochs() == [2] and run.weights_sha256(2) == base.weights_sha256(2)
+    rows = run.log()
+    assert [r["epoch"] for r in rows] == ["1", "2"]
+    assert [float(rows[1][f"val_ar@{n}"]) for n in NS] == [30.0, 55.0, 65.0, 75.0]
+
+
+def test_the_committed_results_draw_and_tabulate(tmp_path):
+    """docs/results/learning.json (what `make docs` draws) still has everything the report reads."""
+    from pathlib import Path
+
+    payload = json.loads((Path(__file__).resolve().parents[1] / "docs" / "results" / "learning.json").read_text())
+    assert {e["model"] for e in payload["table"]} == set(SCHEDULES)
+    assert curve_figure(payload, tmp_path / "curves.png").stat().st_size > 10_000
+    text = markdown(payload)
+    assert "| ot | tiny |" in text and "handcrafted_fusion (training-free)" in text
