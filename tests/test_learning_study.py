@@ -117,3 +117,28 @@ def test_the_committed_results_draw_and_tabulate(tmp_path):
     assert curve_figure(payload, tmp_path / "curves.png").stat().st_size > 10_000
     text = markdown(payload)
     assert "| ot | tiny |" in text and "handcrafted_fusion (training-free)" in text
+
+
+@pytest.mark.slow
+def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_world, tmp_path, monkeypatch):
+    """The whole study on the tiny world with two-step schedules: OT, and OT continued by ot_xlong."""
+    import shutil
+
+    from einet.experiments.learning import config
+    from einet.experiments.learning.run import run_learning
+
+    monkeypatch.setitem(config.SCHEDULES, "ot", dict(preset="tiny", epochs=2, steps_per_epoch=2, lr=1e-4, lr_step=2))
+    monkeypatch.setitem(config.VARIANTS, "ot_xlong", ("ot", {}, {"epochs": 3}))
+    shutil.copytree(tiny_world, tmp_path / "work" / "world")  # found identical: not generated again
+    cfg = LearningConfig(seeds=(0,), models=("ot", "ot_xlong"), jobs=1, workers=0, world="tiny")
+    payload = run_learning(tmp_path / "work", tmp_path / "report", cfg, progress=False)
+    assert [e["model"] for e in payload["table"]] == ["ot", "ot_xlong"]
+    curves = payload["curves"]
+    assert curves["ot"][0]["steps"] == [2, 4] and curves["ot_xlong"][0]["steps"] == [2, 4, 6]
+    assert curves["ot_xlong"][0]["val_ar1"][:2] == curves["ot"][0]["val_ar1"]  # the continued row's first epochs
+    assert {p.name for p in (tmp_path / "report").iterdir()} == {"learning.json", "learning.md", "learning.png"}
+    ws = LearningWorkspace(tmp_path / "work")
+    stamps = {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")}
+    again = run_learning(tmp_path / "work", tmp_path / "report", cfg, progress=False)
+    assert again["table"][0]["ar@1"] == payload["table"][0]["ar@1"]
+    assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps  # nothing scored again

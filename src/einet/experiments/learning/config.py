@@ -82,6 +82,7 @@ class LearningConfig:
     jobs: int = 0  # runs trained at once, one torch thread each (0: one per core)
     workers: int = -1  # processes for the world and the caches (-1: einet.machine.pool_workers())
     tag: str = ""  # the report's name: learning-TAG (a comparison of variants) instead of learning
+    world: str = "medium"  # the synthetic world's preset (the tests run the study on `tiny`)
     rows: tuple[Row, ...] = field(init=False)
 
     def __post_init__(self):

@@ -10,10 +10,10 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ...machine import usable_cores
-from .config import CACHE_SIZE, FLOOR, LearningConfig, row
+from .config import CACHE_SIZE, CONTINUES, FLOOR, LearningConfig, row
 from .report import summarise, write_report
 from .runs import floor_scores, one_run, recall
-from .workspace import prepare
+from .workspace import LearningWorkspace, prepare
 
 
 def _one_thread() -> None:
@@ -22,32 +22,54 @@ def _one_thread() -> None:
     torch.set_num_threads(1)
 
 
+def _run_all(root: Path, runs: list[tuple[str, int]], jobs: int, progress: bool) -> tuple[dict, dict]:
+    """{(row, seed): one_run's result}, {floor model: floor_scores' result}; `jobs` processes at a time, each
+    with one torch thread (the small CPU presets gain little from a second one, so runs side by side finish
+    sooner, and a run's numbers do not depend on the machine's core count); jobs=1 runs here, in turn."""
+    import torch
+
+    tasks = [(one_run, (root, name, seed, progress and jobs == 1), (name, seed)) for name, seed in runs]
+    tasks += [(floor_scores, (LearningWorkspace(root), name), name) for name in FLOOR]
+    done, floor = {}, {}
+
+    def keep(key, result) -> None:
+        if isinstance(key, str):
+            floor[key] = result
+            return
+        done[key] = result
+        tqdm.write(f"{key[0]} seed {key[1]}: test AR@1 {recall(result['test'], 1):.1f}, "
+                   f"{result['minutes_this_invocation']:.1f} min")
+
+    if jobs == 1:
+        threads = torch.get_num_threads()
+        _one_thread()
+        try:
+            for fn, args, key in tasks:
+                keep(key, fn(*args))
+        finally:
+            torch.set_num_threads(threads)
+        return done, floor
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=_one_thread) as pool:
+        futures = {pool.submit(fn, *args): key for fn, args, key in tasks}
+        for future in tqdm(as_completed(futures), total=len(futures), desc="learning study", disable=not progress):
+            keep(futures[future], future.result())
+    return done, floor
+
+
 def run_learning(work: str | Path, out: str | Path, cfg: LearningConfig | None = None, progress: bool = True) -> dict:
-    """Prepare WORK, train and score every run (`cfg.jobs` at a time, each in its own process with one torch
-    thread: the small CPU presets gain little from a second thread, so runs side by side finish sooner, and a
-    run's numbers do not depend on the machine's core count), write OUT/<name>.{json,md,png}."""
+    """Prepare WORK, train and score every (row, seed) run and the training-free floor, write
+    OUT/<name>.{json,md,png}; the payload."""
     cfg = cfg or LearningConfig()
     started = time.perf_counter()
-    ws = prepare(work, {CACHE_SIZE, *(r.cache_size for r in cfg.rows)}, cfg.workers, progress)  # floor: CACHE_SIZE
+    sizes = {CACHE_SIZE, *(r.cache_size for r in cfg.rows)}  # the floor reads CACHE_SIZE
+    ws = prepare(work, sizes, cfg.workers, progress, cfg.world)
     prepared = time.perf_counter() - started
     jobs = cfg.jobs or usable_cores()
-    # The fusion models' CPU-preset runs take longest: start them first so the cheap ones fill the gaps.
+    # The fusion models' CPU-preset runs take longest: start them first so the cheap ones fill the gaps. A row
+    # that continues another runs after it.
     runs = sorted(((r.name, s) for r in cfg.rows for s in cfg.seeds),
-                  key=lambda key: row(key[0]).schedule["preset"] != "cpu")
-    done, floor = {}, {}
-    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=_one_thread) as pool:
-        futures = {pool.submit(one_run, ws.root, name, seed, progress and jobs == 1): (name, seed)
-                   for name, seed in runs}
-        futures.update({pool.submit(floor_scores, ws, name): name for name in FLOOR})
-        bar = tqdm(as_completed(futures), total=len(futures), desc="learning study", disable=not progress or jobs == 1)
-        for future in bar:
-            key, result = futures[future], future.result()
-            if isinstance(key, str):
-                floor[key] = result
-            else:
-                done[key] = result
-                tqdm.write(f"{key[0]} seed {key[1]}: test AR@1 {recall(result['test'], 1):.1f}, "
-                           f"{result['minutes_this_invocation']:.1f} min")
+                  key=lambda key: (key[0] in CONTINUES, row(key[0]).schedule["preset"] != "cpu"))
+    done, floor = _run_all(ws.root, runs, jobs, progress)
     payload = summarise(cfg, done, floor)
     # Runs and scores found in WORK are reused: this invocation's minutes cover only what it did (wall clock,
     # `jobs` runs at a time); the training minutes (validation and evaluation excluded) come from the logs.

@@ -47,10 +47,11 @@ class LearningWorkspace:
         return self.root / "runs" / row / f"seed{seed}"
 
 
-def prepare(root: str | Path, sizes=(CACHE_SIZE,), workers: int = -1, progress: bool = True) -> LearningWorkspace:
+def prepare(root: str | Path, sizes=(CACHE_SIZE,), workers: int = -1, progress: bool = True,
+            world: str = "medium") -> LearningWorkspace:
     """The world, the split and a cache per size (each kept when already there)."""
     ws = LearningWorkspace(Path(root))
-    generate(ws.world, "medium", seed=0, workers=workers, progress=progress)
+    generate(ws.world, world, seed=0, workers=workers, progress=progress)
     reader = NuScenesReader(ws.world, VERSION)
     ensure_split(reader, str(ws.world), VERSION, SplitConfig(protocol="strict", locations=(LOCATION,)), ws.split)
     for size in sorted(set(sizes), key=str):
