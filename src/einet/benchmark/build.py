@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import check_output, writer_lock
 from ..nuscenes import NuScenesReader, dataset_fingerprint
 from .config import SplitConfig
 from .files import FORMAT, write_split
@@ -36,6 +37,7 @@ def build_splits(reader: NuScenesReader, cfg: SplitConfig) -> list[LocationSplit
 def build(dataroot: str | Path, version: str, cfg: SplitConfig, out: str | Path,
           reader: NuScenesReader | None = None) -> dict:
     """Build and write the split; returns the manifest."""
+    check_output(out, "split")
     reader = reader or NuScenesReader(dataroot, version)
     splits = build_splits(reader, cfg)
     manifest = {
@@ -43,4 +45,5 @@ def build(dataroot: str | Path, version: str, cfg: SplitConfig, out: str | Path,
         "dataroot": str(Path(dataroot)), "version": version, "dataset_fingerprint": dataset_fingerprint(reader),
         "locations": {s.frames.location: {**s.counts(), "flags": s.flags} for s in splits},
     }
-    return write_split(out, manifest, splits)
+    with writer_lock(out, "einet benchmark build"):
+        return write_split(out, manifest, splits)

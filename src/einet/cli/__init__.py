@@ -57,6 +57,15 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
         sys.stderr.close()
         return 0
+    except KeyboardInterrupt:
+        # Every artefact is written to a temporary file or folder and renamed when complete: an interrupted
+        # command leaves the previous state, and a second call continues where this one stopped.
+        print(f"\neinet {args.command}: interrupted; nothing half-written was kept", file=sys.stderr)
+        return 130
+    except OSError as err:  # the machine's side: a full disk, a read-only or missing folder, a permission
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"einet {args.command}: error: {where}{err.strerror or err}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

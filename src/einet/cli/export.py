@@ -20,6 +20,7 @@ def register(sub) -> None:
 def run(args) -> int:
     import numpy as np
 
+    from ..errors import EINetError
     from ..models.summary import example_batch
     from ..online.export import export_onnx, input_names, onnx_descriptor
 
@@ -30,6 +31,10 @@ def run(args) -> int:
     ours = onnx_descriptor(path, batch, model.required_inputs)
     theirs = recognizer.describe({k: (v[:1] if not isinstance(v, dict) else {c: t[:1] for c, t in v.items()})
                                   for k, v in batch.items()})
+    if not (np.isfinite(ours).all() and np.isfinite(theirs).all()):
+        path.unlink(missing_ok=True)
+        raise EINetError(f"{recognizer.name}: the descriptor of the example frame is not finite (the weights may be "
+                         "NaN: a diverged run); no model was exported")
     cosine = float((ours * theirs).sum() / (np.linalg.norm(ours) * np.linalg.norm(theirs)))
     print(f"written {path} ({path.stat().st_size / 1e6:.1f} MB); inputs {', '.join(input_names(model.required_inputs))}"
           f"; onnxruntime vs torch cosine {cosine:.6f}")

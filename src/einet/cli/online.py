@@ -142,8 +142,12 @@ def run_localize(args) -> int:
     for n, result in results.items():
         lat, ok = result["latency_ms"], result["localized"]
         mode = f"sequence of {n}" if n > 1 else "single frame"
-        print(f"{args.scene} ({mode}): {ok['localized']}/{ok['frames_with_map_entry']} frames localized within "
-              f"{result['radius_m']:g} m ({100 * ok['share']:.1f} %); {result['frames']} frames")
+        if ok["frames_with_map_entry"]:
+            print(f"{args.scene} ({mode}): {ok['localized']}/{ok['frames_with_map_entry']} frames localized within "
+                  f"{result['radius_m']:g} m ({100 * ok['share']:.1f} %); {result['frames']} frames")
+        else:
+            print(f"{args.scene} ({mode}): none of its {result['frames']} frames is within {result['radius_m']:g} m "
+                  "of a map entry, so none can be localized (is the map of this place?)")
         print("| stage | p50 ms | p99 ms |\n|---|---|---|")
         for stage, v in lat.items():
             print(f"| {stage} | {v['p50']:.1f} | {v['p99']:.1f} |")

@@ -17,7 +17,7 @@ from ..benchmark.evaluate import evaluate_split, markdown_table
 from ..benchmark.files import load_manifest, load_set
 from ..benchmark.metrics import DEFAULT_NS
 from ..data import FrameSource
-from ..io import write_bytes, write_json
+from ..io import check_output, write_bytes, write_json
 from ..runs import Run, RunData, describe
 from .degrade import DegradedFrames, parse_degradations
 from .figure import retrieval_figure
@@ -69,7 +69,7 @@ def write_evaluation(out: Path, result: dict, table: dict[str, np.ndarray]) -> N
 def evaluate_model(model, name: str, source: FrameSource, split: str | Path, out: str | Path,
                    ev: Evaluation = Evaluation(), info: dict | None = None, known: dict | None = None) -> dict:
     """Describe, score and write (OUT/...) one model on a split; the result dict (with `info`)."""
-    split, out = Path(split), Path(out)
+    split, out = Path(split), check_output(out, "evaluation")
     ev = replace(ev, locations=tuple(ev.locations or load_manifest(split)["config"]["locations"]))
     table = describe_split(model, source, split, ev, known)
     result = evaluate_split(split, table, ev.query_set, ev.ns, locations=list(ev.locations))

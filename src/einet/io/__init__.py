@@ -2,5 +2,6 @@
 name the file."""
 
 from .atomic import atomic_path, read_json, write_bytes, write_json
+from .folders import artefact_kind, check_output, writer_lock
 
-__all__ = ["atomic_path", "read_json", "write_bytes", "write_json"]
+__all__ = ["artefact_kind", "atomic_path", "check_output", "read_json", "write_bytes", "write_json", "writer_lock"]

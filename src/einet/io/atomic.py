@@ -57,6 +57,8 @@ def read_json(path: str | Path, what: str, fix: str = "") -> dict:
         raise EINetError(f"{path}: {what} is missing{hint}") from None
     except IsADirectoryError:
         raise EINetError(f"{path}: {what} is a folder, not a file{hint}") from None
+    except NotADirectoryError:
+        raise EINetError(f"{path.parent}: a file, where a folder holding the {what} was expected") from None
     except msgspec.DecodeError as err:
         raise EINetError(f"{path}: {what} is damaged or truncated ({err}){hint}") from None
     if not isinstance(value, dict):

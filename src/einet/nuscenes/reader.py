@@ -211,10 +211,10 @@ class NuScenesReader:
                 r = self._sd_row[f, col]
                 calib = self._sd_calib[r]
                 k = intrinsics[calib] if col else None
-                if col and k is None:
+                if col and (k is None or not np.isfinite(k).all() or not (k[0, 0] > 0 and k[1, 1] > 0)):
                     raise DatasetError(f"{self._root / 'calibrated_sensor.json'}: row token "
-                                       f"{self._calibs[calib].token!r}: field 'camera_intrinsic' must be 3x3 "
-                                       f"for {channel}")
+                                       f"{self._calibs[calib].token!r}: field 'camera_intrinsic' must be a finite "
+                                       f"3x3 matrix with positive focal lengths for {channel}")
                 w, h = self._sd_size[r]
                 sensors.append(SensorFrame(channel, self._sd_token[r].decode(), self._filename[r],
                                            int(self._sd_time[r]), self._sensor_to_ego[calib],
@@ -260,10 +260,16 @@ def _walk_scene(scene, samples: dict, path: Path) -> list[str]:
 
 
 def _check_finite(path: Path, tokens: list[str], values: np.ndarray) -> None:
+    """(N, 7) translation + quaternion rows: finite, and each quaternion a rotation (not of zero norm)."""
     bad = ~np.isfinite(values).all(1)
     if bad.any():
         i = int(np.argmax(bad))
         raise DatasetError(f"{path}: row token {tokens[i]!r}: translation/rotation is not finite: {values[i].tolist()}")
+    norm = np.linalg.norm(values[:, 3:7], axis=1)
+    if (norm < 1e-6).any():
+        i = int(np.argmax(norm < 1e-6))
+        raise DatasetError(f"{path}: row token {tokens[i]!r}: rotation {values[i, 3:7].tolist()} has zero norm "
+                           "(not a quaternion)")
 
 
 def _concat(parts: list[np.ndarray], empty: np.ndarray) -> np.ndarray:

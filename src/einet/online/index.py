@@ -30,16 +30,40 @@ DEFAULTS = {"exact": {}, "hnsw": {"M": 32, "ef_construction": 80, "ef_search": 9
             "ivfpq": {"nlist": 0, "m": 32, "nbits": 8, "nprobe": 32, "rerank": 100, "train_per_list": 64},
             "qdrant": {"collection": "einet", "url": None}}
 INDEX_FILE = "index.faiss"
+# The smallest value of each integer option (faiss aborts the process, or grows without bound, below them;
+# 39 points per k-means centroid is faiss' own minimum) and the largest where there is one.
+RANGES = {"M": (2, 512), "ef_construction": (1, None), "ef_search": (1, None), "nlist": (0, None), "m": (1, None),
+          "nbits": (1, 16), "nprobe": (1, None), "rerank": (1, None), "train_per_list": (39, None)}
 
 
-def index_params(kind: str, params: dict | None, count: int, dim: int) -> dict:
-    """The backend's parameters with defaults filled in and sizes fitted to the map (recorded in the manifest)."""
+def check_index_options(kind: str, params: dict | None) -> dict:
+    """The options of index `kind` with its defaults, every one of the right type and in range: checked before
+    any frame is described. EINetError naming the option and its range otherwise."""
     if kind not in KINDS:
         raise EINetError(f"unknown index {kind!r}; choose one of {', '.join(KINDS)}")
     unknown = sorted(set(params or {}) - set(DEFAULTS[kind]))
     if unknown:
         raise EINetError(f"index {kind}: unknown parameter(s) {unknown}; known: {sorted(DEFAULTS[kind])}")
     out = {**DEFAULTS[kind], **(params or {})}
+    for name, value in out.items():
+        if name in RANGES:
+            low, high = RANGES[name]
+            if isinstance(value, bool) or not isinstance(value, int) or value < low or (high and value > high):
+                limits = f">= {low}" + (f" and <= {high}" if high else "")
+                raise EINetError(f"index {kind}: {name}={value!r} must be an integer {limits}")
+    if kind == "qdrant":
+        if not (isinstance(out["collection"], str) and out["collection"].replace("_", "").replace("-", "").isalnum()):
+            raise EINetError(f"index qdrant: collection={out['collection']!r} must be a name of letters, digits, _ "
+                             "and -")
+        if out["url"] is not None and not (isinstance(out["url"], str) and out["url"].startswith(("http://",
+                                                                                                   "https://"))):
+            raise EINetError(f"index qdrant: url={out['url']!r} must start with http:// or https://")
+    return out
+
+
+def index_params(kind: str, params: dict | None, count: int, dim: int) -> dict:
+    """The backend's parameters with defaults filled in and sizes fitted to the map (recorded in the manifest)."""
+    out = check_index_options(kind, params)
     if kind == "ivfpq":
         out["nlist"] = int(out["nlist"] or max(1, min(round(4 * math.sqrt(count)), count // 39)))
         # faiss wants 39 training points per k-means centroid: fewer bits on small maps.

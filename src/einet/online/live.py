@@ -46,7 +46,9 @@ class LiveFrames(FrameSource):
         # frames' are (CachedFrames), so that a map and the training frames see the same pixels.
         # Inputs at the cache's size (EINet's) take their images from the cache's working-size views.
         cached_views = "images" in keys and at_cache_size(keys)
-        native = np.stack([read_image(p) for p in paths]) if rendering or cached_views else None
+        sizes = [(c.width, c.height) if c.width else None for c in frame.cameras]  # as sample_data.json says
+        native = np.stack([read_image(p, expect=e) for p, e in zip(paths, sizes)]) \
+            if rendering or cached_views else None
         views = [read_image(p, (size.width, size.height)) for p in paths] \
             if "images" in keys and not cached_views else None
         decoded = time.perf_counter()

@@ -31,6 +31,8 @@ RADIUS = 9.0  # m: NUSC-PR's positive distance
 
 def localize_scene(recognizer: PlaceRecognizer, place_map: PlaceMap, reader: NuScenesReader, scene: str,
                    k: int = 5, sequence: int = 1, radius: float = RADIUS, progress: bool = True) -> dict:
+    if k < 1 or sequence < 1:
+        raise EINetError(f"localize: --k ({k}) and --sequence ({sequence}) must be at least 1")
     frames = [f for f in reader.frames() if f.scene_name == scene]
     if not frames:
         raise EINetError(f"{reader.dataroot}: no scene {scene!r} in {reader.version}")

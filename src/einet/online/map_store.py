@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,10 +29,11 @@ import numpy as np
 
 from ..errors import EINetError
 from ..io import read_json, write_json
-from .index import open_backend
+from .index import KINDS, open_backend
 
 FORMAT = "einet-map/1"
 COLUMNS = ("descriptors", "tokens", "poses", "timestamps", "scenes", "locations")
+GENERATION = re.compile(r"gen-\d{6}")  # the only folders a write creates in MAP (and removes again)
 
 
 @dataclass(frozen=True)
@@ -96,6 +98,12 @@ class PlaceMap:
                              f"expected {FORMAT!r})")
         if manifest.get("content_sha256") != content_hash(manifest):
             raise EINetError(f"{path / 'manifest.json'}: edited (its content hash does not match)")
+        if not GENERATION.fullmatch(str(manifest.get("generation"))):
+            raise EINetError(f"{path / 'manifest.json'}: generation {manifest.get('generation')!r} is not one einet "
+                             "writes (gen-NNNNNN)")
+        if manifest.get("index", {}).get("kind") not in KINDS:
+            raise EINetError(f"{path / 'manifest.json'}: unknown index kind {manifest.get('index', {}).get('kind')!r}"
+                             f"; einet writes {', '.join(KINDS)}")
         gen = path / manifest["generation"]
         for name, info in manifest["files"].items():
             file = gen / name
@@ -138,34 +146,57 @@ class MapRows:
 def write_map(path: str | Path, model: dict, rows: MapRows, index: dict, make_backend, first_new: int = 0,
               previous: PlaceMap | None = None) -> PlaceMap:
     """Write a new generation of MAP holding `rows`, index rows `first_new:` into the backend
-    `make_backend(folder)` returns (holding the previous generation's rows), switch the manifest, drop the
-    previous generation."""
+    `make_backend(folder)` returns (holding the previous generation's rows), open it and answer a query from
+    it, then switch the manifest and drop the previous generation. Nothing but einet's own generations is ever
+    removed; a failure at any point leaves the previous map as it was."""
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    number = 1 + max([int(p.name[4:10]) for p in path.glob("gen-[0-9]*") if p.name[4:10].isdigit()] or [0])
-    gen = path / f"gen-{number:06d}"
+    numbers = [int(p.name[4:]) for p in path.iterdir() if GENERATION.fullmatch(p.name) and p.is_dir()]
+    gen = path / f"gen-{1 + max(numbers, default=0):06d}"
     staging = path / f"{gen.name}.partial"
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir()
+    try:
+        manifest = _write_generation(staging, gen.name, model, rows, index, make_backend, first_new, previous)
+        staging.rename(gen)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    write_json(path / "manifest.json", manifest)  # the switch: atomic
+    for old in path.iterdir():
+        if old != gen and GENERATION.fullmatch(old.name) and old.is_dir():
+            shutil.rmtree(old, ignore_errors=True)
+    return PlaceMap.open(path, verify=False)
+
+
+def _write_generation(staging: Path, name: str, model: dict, rows: MapRows, index: dict, make_backend,
+                      first_new: int, previous: PlaceMap | None) -> dict:
+    """The columns and the index in `staging`, checked to open and answer; the manifest that will point at it."""
     if previous is not None and index["kind"] == "qdrant" and not index["params"].get("url"):
         shutil.copytree(previous.path / previous.manifest["generation"] / "qdrant", staging / "qdrant")
-    columns = rows.columns
-    for name in COLUMNS:
-        np.save(staging / f"{name}.npy", columns[name], allow_pickle=False)
+    for column in COLUMNS:
+        np.save(staging / f"{column}.npy", rows.columns[column], allow_pickle=False)
     vectors = np.load(staging / "descriptors.npy", mmap_mode="r")
     backend = make_backend(staging)
     backend.add(vectors[first_new:], vectors)
     extra = backend.save(staging)
+    try:  # validated before the switch: the index as written opens and finds a row
+        check = open_backend(staging, index["kind"], index["params"], vectors)
+        _, ids = check.search(np.asarray(vectors[-1:], np.float32), 1)
+        if getattr(check, "client", None) is not None:
+            check.client.close()
+    except EINetError:
+        raise
+    except Exception as err:
+        raise EINetError(f"the new {index['kind']} index of the map does not open ({type(err).__name__}: {err}); "
+                         "the map is unchanged") from None
+    if ids.shape[1] < 1 or ids[0, 0] < 0:
+        raise EINetError(f"the new {index['kind']} index of the map answers no query; the map is unchanged")
     files = [f"{c}.npy" for c in COLUMNS] + extra
-    manifest = {"format": FORMAT, "generation": gen.name, "model": model,
-                "descriptor_dim": int(columns["descriptors"].shape[1]), "count": int(len(columns["tokens"])),
+    manifest = {"format": FORMAT, "generation": name, "model": model,
+                "descriptor_dim": int(rows.columns["descriptors"].shape[1]), "count": int(len(rows.columns["tokens"])),
                 "locations": rows.locations, "scenes": rows.scenes, "index": index,
                 "files": {f: {"bytes": (staging / f).stat().st_size, "sha256": file_sha256(staging / f)}
                           for f in files}}
     manifest["content_sha256"] = content_hash(manifest)
-    staging.rename(gen)
-    write_json(path / "manifest.json", manifest)  # the switch: atomic
-    for old in path.glob("gen-*"):
-        if old != gen:
-            shutil.rmtree(old, ignore_errors=True)
-    return PlaceMap.open(path, verify=False)
+    return manifest

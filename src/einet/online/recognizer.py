@@ -19,10 +19,11 @@ import numpy as np
 import torch
 
 from ..errors import EINetError
+from ..io import check_output, writer_lock
 from ..models import create_model, model_class
 from ..nuscenes import Frame, NuScenesReader
 from ..runs import Run, describe, to_device
-from .index import FaissBackend, QdrantBackend, index_params, new_backend
+from .index import FaissBackend, QdrantBackend, check_index_options, index_params, new_backend
 from .live import LiveFrames
 from .map_store import MapRows, Match, PlaceMap, write_map
 
@@ -107,13 +108,16 @@ class PlaceRecognizer:
                   workers: int = -1) -> PlaceMap:
         """Describe the selected frames and write the map database OUT; `workers` loading processes read
         the sensor files."""
+        check_index_options(index, index_options)  # before any frame is described
+        check_output(out, "map", "--map")
         reader = NuScenesReader(dataroot, version)
         frames = selection.frames(reader)
         vectors = self.describe_frames(reader, frames, progress=progress, workers=workers)
         params = index_params(index, index_options, len(frames), vectors.shape[1])
         spec = {"kind": index, "params": params}
-        return write_map(out, self._map_identity(vectors.shape[1]), map_rows(frames, vectors), spec,
-                         lambda folder: new_backend(folder, index, params, vectors.shape[1]))
+        with writer_lock(out, "einet map build", wait=True):
+            return write_map(out, self._map_identity(vectors.shape[1]), map_rows(frames, vectors), spec,
+                             lambda folder: new_backend(folder, index, params, vectors.shape[1]))
 
     def open_map(self, path: str | Path, verify: bool = True) -> PlaceMap:
         """Open a map and check that this recognizer's model made it (refused otherwise, naming both)."""
@@ -132,7 +136,15 @@ class PlaceRecognizer:
 
     def extend(self, path: str | Path, dataroot: str | Path, version: str | None, selection: FrameSelection,
                progress: bool = True, workers: int = -1) -> PlaceMap:
-        """Add frames to a map (atomically: a new generation; the old one stays until the switch)."""
+        """Add frames to a map (atomically: a new generation; the old one stays until the switch). A second
+        extension of the same map waits for the first, then adds what the map still lacks: none is lost."""
+        if not Path(path).is_dir():
+            raise EINetError(f"{path}: no such map folder (build it with `einet map build`)")
+        with writer_lock(path, "einet map extend", wait=True):
+            return self._extend(path, dataroot, version, selection, progress, workers)
+
+    def _extend(self, path: str | Path, dataroot: str | Path, version: str | None, selection: FrameSelection,
+                progress: bool, workers: int) -> PlaceMap:
         old = self.open_map(path)
         reader = NuScenesReader(dataroot, version)
         have = {t.decode() for t in old.tokens}

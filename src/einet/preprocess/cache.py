@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from ..errors import EINetError
+from ..errors import EINetError, SensorFileError
 from ..geometry import LIDAR_RANGE_SPEC, RangeImageSpec, invert_transform
 from ..io import read_json, write_bytes
 from ..nuscenes import Frame, read_image, read_lidar, sensor_path
@@ -87,7 +87,8 @@ def scaled_intrinsics(k: np.ndarray, from_size: tuple[int, int], to_size: tuple[
 def frame_record(dataroot: str | Path, frame: Frame, cfg: CacheConfig) -> dict[str, np.ndarray]:
     """Everything the cache holds for one frame."""
     points = read_lidar(sensor_path(dataroot, frame.lidar))
-    images = np.stack([read_image(sensor_path(dataroot, c)) for c in frame.cameras])
+    images = np.stack([read_image(sensor_path(dataroot, c), expect=(c.width, c.height) if c.width else None)
+                       for c in frame.cameras])
     return record_from_sensors(frame, points, images, cfg)
 
 
@@ -100,6 +101,9 @@ def record_from_sensors(frame: Frame, points: np.ndarray, images: np.ndarray, cf
     lidar_to_cams = np.stack([invert_transform(t) for t in cam_to_lidar])
     native = np.stack([c.intrinsics for c in frame.cameras])
     points = remove_close(points)  # ego-vehicle returns: neither rendered nor used as depth targets
+    if not len(points):
+        raise SensorFileError(f"{frame.lidar.filename}: no LiDAR point outside the ego vehicle (every return "
+                              "lies within 2 m of the sensor)")
     h, w = images.shape[1:3]
     projection = project_to_cameras(points, native, lidar_to_cams, (w, h))  # once, for rendering and depth
     rendered = rendered_range_image(points, images, native, lidar_to_cams, cfg.lidar_range, projection)

@@ -12,7 +12,7 @@ from tqdm import tqdm
 
 from ..benchmark.files import load_manifest, load_set
 from ..errors import EINetError
-from ..io import write_json
+from ..io import check_output, write_json, writer_lock
 from ..machine import pool_workers
 from ..nuscenes import NuScenesReader, dataset_fingerprint
 from .cache import FORMAT, CacheConfig, frame_path, frame_record, load_cache_manifest, write_record
@@ -49,21 +49,29 @@ def _work(dataroot: str, frames: list, cfg: CacheConfig, cache: str, skip_bad: b
     done = []
     for frame in frames:
         try:
-            write_record(cache, frame.sample_token, frame_record(dataroot, frame, cfg))
-            done.append((frame.sample_token, None))
-        except EINetError as err:
-            if not skip_bad:
+            record = frame_record(dataroot, frame, cfg)
+        except Exception as err:  # with --skip-bad every error of reading one frame skips that frame
+            if not skip_bad or isinstance(err, MemoryError):
                 raise
-            done.append((frame.sample_token, str(err)))
+            done.append((frame.sample_token, str(err) if isinstance(err, EINetError) else
+                         f"{frame.sample_token}: {type(err).__name__}: {err}"))
+            continue
+        write_record(cache, frame.sample_token, record)  # the cache's own errors (a full disk) are never skipped
+        done.append((frame.sample_token, None))
     return done
 
 
 def preprocess(dataroot: str | Path, version: str, split_dir: str | Path, cache: str | Path,
                cfg: CacheConfig | None = None, workers: int = 1, skip_bad: bool = False,
                progress: bool = True) -> dict:
-    """Fill the cache; returns the manifest. Frames already cached are skipped (resume)."""
-    cfg = cfg or CacheConfig()
-    cache = Path(cache)
+    """Fill the cache; returns the manifest. Frames already cached are skipped (resume); one writer at a time."""
+    cache = check_output(cache, "cache")
+    with writer_lock(cache, "einet preprocess"):
+        return _fill(dataroot, version, split_dir, cache, cfg or CacheConfig(), workers, skip_bad, progress)
+
+
+def _fill(dataroot: str | Path, version: str, split_dir: str | Path, cache: Path, cfg: CacheConfig, workers: int,
+          skip_bad: bool, progress: bool) -> dict:
     reader = NuScenesReader(dataroot, version)
     split = load_manifest(split_dir)
     fingerprint = dataset_fingerprint(reader)

@@ -7,6 +7,7 @@ import torch
 from tqdm import tqdm
 
 from ..data import FrameDataset, FrameSource, frame_loader
+from ..errors import EINetError
 from ..spec import request_for
 from .device import to_device
 
@@ -24,4 +25,10 @@ def describe(model, source: FrameSource, tokens: list[str], batch_size: int = 8,
         for batch in tqdm(batches, desc=progress, disable=progress is None, leave=False):
             out.append(model(to_device(batch, device))["descriptor"].float().cpu().numpy())
     model.train(was_training)
-    return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
+    vectors = np.concatenate(out) if out else np.zeros((0, 0), np.float32)
+    bad = ~np.isfinite(vectors).all(axis=1)
+    if bad.any():
+        raise EINetError(f"{type(model).__name__}: descriptors of {int(bad.sum())} of {len(tokens)} frames are not "
+                         f"finite (the first: {tokens[int(np.argmax(bad))]}); the weights may be NaN (a diverged "
+                         "run): nothing was written")
+    return vectors

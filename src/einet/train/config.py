@@ -53,6 +53,8 @@ class TrainConfig:
         if self.warmup_steps < 0 or not self.warmup_lr > 0:
             raise EINetError(f"train config: 'warmup_steps' must be >= 0 and 'warmup_lr' > 0, got "
                              f"{self.warmup_steps} and {self.warmup_lr}")
+        if self.seed < 0:
+            raise EINetError(f"train config: 'seed' must be >= 0, got {self.seed}")
         if self.workers < -1:
             raise EINetError(f"train config: 'workers' must be >= 0 (or -1, the default), got {self.workers}")
         if self.mine_candidates < 1 or self.mine_hardest < 1:

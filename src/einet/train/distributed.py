@@ -37,6 +37,8 @@ class Distributed:
             dev = torch.device(f"cuda:{local}" if device == "cuda" else device)
         except RuntimeError:
             raise EINetError(f"--device {device!r}: not a torch device (auto, cpu, cuda or cuda:N)") from None
+        if dev.type not in ("cpu", "cuda"):
+            raise EINetError(f"--device {device!r}: einet trains on cpu, cuda or cuda:N (auto picks)")
         if dev.type == "cuda" and not torch.cuda.is_available():
             raise EINetError(f"--device {device}: no CUDA GPU is available here; use --device cpu or auto")
         if dev.type == "cuda" and (dev.index or 0) >= torch.cuda.device_count():

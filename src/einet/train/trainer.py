@@ -24,6 +24,7 @@ from ..benchmark.files import load_manifest, training_tuples
 from ..data.pipeline import EpochSteps, TupleDataset, tuple_loader
 from ..data.sources import concat, take
 from ..errors import EINetError
+from ..io import check_output, writer_lock
 from ..models import create_model, model_class
 from ..runs import Run, RunData, to_device
 from ..spec import request_for
@@ -168,7 +169,12 @@ class Trainer:
                 for key, value in losses.items():
                     self.writer.add_scalar(f"train/{key}", value.item(), (epoch - 1) * self.steps + numbers[done])
 
-        loss, waited = take_steps(bar, lambda item: self._loss(epoch, *item), self.optimizer, log)
+        loss, waited = take_steps(bar, lambda item: self._loss(epoch, *item), self.optimizer, log,
+                                  f"{self.cfg.model} epoch {epoch}")
+        bad = [name for name, p in self.model.named_parameters() if not torch.isfinite(p).all()]
+        if bad:
+            raise EINetError(f"{self.cfg.model} epoch {epoch}: weights {bad[:3]} are not finite; the training "
+                             "diverged (try a lower --lr); nothing of this epoch was saved")
         self.scheduler.step()
         seconds = time.perf_counter() - started
         return {"epoch": epoch, "loss": loss, "lr": self.optimizer.param_groups[0]["lr"],
@@ -198,12 +204,15 @@ def train(data: RunData, run: str | Path, cfg: TrainConfig, resume: bool = False
           overrides: dict | None = None) -> dict:
     """Train `cfg.model` (with config `overrides`) on `data` into the run folder `run` (or continue it);
     {"run", "epochs": the log rows of this call, "model"}."""
+    check_output(run, "run")
     trainer = Trainer(data, Run(run), cfg, overrides or {}, progress)
-    start = trainer.prepare(resume)
-    history = []
-    for epoch in range(start + 1, trainer.cfg.epochs + 1):
-        row = trainer.epoch(epoch)
-        trainer.end_epoch(row)
-        history.append(row)
-    trainer.close()
+    # One writer per run: the main process holds the run's lock (the other ranks of DDP do not write).
+    with writer_lock(run, "einet train") if trainer.dist.main else contextlib.nullcontext():
+        start = trainer.prepare(resume)
+        history = []
+        for epoch in range(start + 1, trainer.cfg.epochs + 1):
+            row = trainer.epoch(epoch)
+            trainer.end_epoch(row)
+            history.append(row)
+        trainer.close()
     return {"run": str(run), "epochs": history, "model": trainer.model}

@@ -38,5 +38,6 @@ def warm_up(model, source: FrameSource, tuples: list[list[str]], cfg: TrainConfi
         if writer is not None:
             writer.add_scalar("warmup/loss", losses["total"].item(), step)
 
-    take_steps(bar, lambda batch: {"total": model.warmup_loss(to_device(batch, device))}, optimizer, log)
+    take_steps(bar, lambda batch: {"total": model.warmup_loss(to_device(batch, device))}, optimizer, log,
+               f"{cfg.model} warm-up")
     return time.perf_counter() - started
