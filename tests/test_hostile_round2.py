@@ -309,6 +309,20 @@ def test_run_epochs_sort_as_numbers_and_epoch_0_is_refused(tmp_path):
         Run(run).epoch_or_latest(0)
     with pytest.raises(EINetError, match="no checkpoint of epoch 7"):
         Run(run).epoch_or_latest(7)
+    with pytest.raises(EINetError, match="nowhere: no such run folder"):  # a moved run is not told to train again
+        Run(tmp_path / "nowhere").info()
+
+
+def test_a_run_whose_cache_moved_says_so(tiny_train_inputs, tmp_path, capsys):
+    world, split, cache = tiny_train_inputs
+    run = tmp_path / "run"
+    assert main(["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--model", "ot",
+                 "--preset", "tiny", "--epochs", "1", "--steps-per-epoch", "1", "--no-validate", "--quiet",
+                 "--out", str(run)]) == 0
+    info = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps({**info, "cache": str(tmp_path / "moved-cache")}))
+    err = error_of(["evaluate", "--dataroot", world, "--run", run, "--split", split], capsys)
+    assert "moved-cache, is not there (moved or deleted)" in err and "the run itself is fine" in err
 
 
 def test_no_frame_near_the_map_is_said_in_words(small_map, micro_world, capsys, monkeypatch):
@@ -319,3 +333,52 @@ def test_no_frame_near_the_map_is_said_in_words(small_map, micro_world, capsys, 
                  _scenes(micro_world)[1], "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "none of its" in out and "can be localized" in out and "nan" not in out
+
+
+# Qdrant maps ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def qdrant_maps(micro_world, tmp_path_factory):
+    pytest.importorskip("qdrant_client")
+    root = tmp_path_factory.mktemp("qdrant")
+    scenes = _scenes(micro_world)
+    assert _build(micro_world, root / "a", scenes[:1], "--index", "qdrant") == 0
+    assert _build(micro_world, root / "b", scenes[:2], "--index", "qdrant") == 0
+    return root
+
+
+def test_a_qdrant_map_extends_and_is_refused_without_its_collection(micro_world, qdrant_maps, tmp_path, capsys):
+    import shutil
+
+    from einet.online import PlaceMap
+
+    grown = tmp_path / "grown"
+    shutil.copytree(qdrant_maps / "a", grown)
+    assert main(["map", "extend", "--map", str(grown), "--dataroot", str(micro_world), "--scenes",
+                 _scenes(micro_world)[1], "--quiet"]) == 0
+    assert len(PlaceMap.open(grown)) == len(PlaceMap.open(qdrant_maps / "b"))  # b holds the same two scenes
+    capsys.readouterr()
+    gone = tmp_path / "gone"
+    shutil.copytree(qdrant_maps / "a", gone)
+    generation = json.loads((gone / "manifest.json").read_text())["generation"]
+    shutil.rmtree(gone / generation / "qdrant")
+    assert "embedded Qdrant folder is missing" in error_of(["map", "info", "--map", gone], capsys)
+    other = tmp_path / "other"
+    shutil.copytree(qdrant_maps / "a", other)
+    b_generation = json.loads((qdrant_maps / "b" / "manifest.json").read_text())["generation"]
+    shutil.rmtree(other / generation / "qdrant")
+    shutil.copytree(qdrant_maps / "b" / b_generation / "qdrant", other / generation / "qdrant")
+    err = error_of(["map", "info", "--map", other], capsys)
+    assert "points where the map holds" in err and "another map's collection" in err
+
+
+def test_a_second_open_of_an_embedded_qdrant_map_is_one_line(qdrant_maps):
+    from einet.online import PlaceMap
+
+    first = PlaceMap.open(qdrant_maps / "a")
+    try:
+        with pytest.raises(EINetError, match="embedded Qdrant is open in another process"):
+            PlaceMap.open(qdrant_maps / "a")
+    finally:
+        first.close()
+    PlaceMap.open(qdrant_maps / "a").close()  # free again once the first is closed

@@ -22,6 +22,11 @@ def register(sub) -> None:
                    help="degrade the queries' sensors (the database stays clean): no-lidar, no-cameras, "
                         "no-camera:CAM_FRONT (any camera), dark:F (images x F), noise:S (Gaussian, std S of 0..1); "
                         "written to RUN/eval-<set>-<degrade> by default")
+    p.add_argument("--swap", default="", metavar="KEY,...",
+                   help="replace these inputs of every query by those of a frame at least 100 m away (the database "
+                        "stays clean): a batch key (images, lidar_range, calib, ...), a channel (lidar_range:range, "
+                        "lidar_range:rgb, lidar_range:visible) or a model's intermediate (EINet: pseudo_range); "
+                        "what the descriptor loses is what it used; written to RUN/eval-<set>-swap-<keys>")
     add_workers_arg(p)
     p.set_defaults(func=run)
 
@@ -29,10 +34,13 @@ def register(sub) -> None:
 def run(args) -> int:
     from ..benchmark.evaluate import markdown_table
     from ..evaluate.run import Evaluation, evaluate_run
+    from ..evaluate.swap import parse_swaps
     from ..runs import Run
 
-    ev = Evaluation(args.query_set, degrade=args.degrade, workers=args.workers)  # a bad item refused before any work
+    swaps = parse_swaps(args.swap)
+    ev = Evaluation(args.query_set, degrade=args.degrade, swap=swaps, workers=args.workers)  # bad items refused
     tag = "-" + args.degrade.replace(",", "+").replace(":", "") if args.degrade else ""
+    tag += "-swap-" + "+".join(swaps).replace(":", "_") if swaps else ""
     out = args.out or Run(args.run).eval_dir(f"{args.query_set}{tag}")
     result = evaluate_run(args.run, args.split, args.dataroot, args.version, ev, args.epoch, out=out)
     print(markdown_table(result))

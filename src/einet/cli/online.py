@@ -112,6 +112,7 @@ def run_extend(args) -> int:
 
     place_map = PlaceMap.open(args.map)
     recognizer, before = PlaceRecognizer.for_map(place_map), len(place_map)
+    place_map.close()  # the extension opens the map itself
     place_map = recognizer.extend(args.map, args.dataroot, args.version, selection_of(args),
                                   progress=not args.quiet, workers=args.workers)
     print(f"{place_map.path}: {before} -> {len(place_map)} entries")

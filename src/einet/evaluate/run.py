@@ -17,10 +17,13 @@ from ..benchmark.evaluate import evaluate_split, markdown_table
 from ..benchmark.files import load_manifest, load_set
 from ..benchmark.metrics import DEFAULT_NS
 from ..data import FrameSource
+from ..errors import EINetError
 from ..io import check_output, write_bytes, write_json
 from ..runs import Run, RunData, describe
+from ..spec import request_for
 from .degrade import DegradedFrames, parse_degradations
 from .figure import retrieval_figure
+from .swap import check_swaps, far_partners, swapped
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,7 @@ class Evaluation:
     locations: tuple[str, ...] = ()
     ns: tuple[int, ...] = DEFAULT_NS
     degrade: str = ""
+    swap: tuple[str, ...] = ()  # inputs of every query taken from a frame 100 m away (swap.py)
     figure: bool = True
     workers: int = -1  # loading processes (einet.data.pipeline)
 
@@ -45,11 +49,16 @@ def describe_split(model, source: FrameSource, split: Path, ev: Evaluation, know
     e.g. another query set's descriptors.npz) is reused, not described again (clean sensors only)."""
     database = sorted({t for loc in ev.locations for t in load_set(split, loc, "database").tokens})
     queries = sorted({t for loc in ev.locations for t in load_set(split, loc, ev.query_set).tokens})
-    if ev.degrade:  # the queries through the failing sensors; a query also in the database stays clean there
-        degraded = DegradedFrames(source, parse_degradations(ev.degrade))
+    if ev.degrade or ev.swap:  # the queries changed; a query also in the database stays clean there
+        changed, net = source, model
+        if ev.degrade:
+            changed = DegradedFrames(changed, parse_degradations(ev.degrade))
+        if ev.swap:
+            net, changed = swapped(model, changed, ev.swap, far_partners(split, ev.locations, ev.query_set))
         database = [t for t in database if t not in set(queries)]
         return {**dict(zip(database, describe(model, source, database, workers=ev.workers))),
-                **dict(zip(queries, describe(model, degraded, queries, workers=ev.workers)))}
+                **dict(zip(queries, describe(net, changed, queries, workers=ev.workers,
+                                             request=request_for(model))))}
     tokens = sorted(set(database) | set(queries))
     known = known or {}
     missing = [t for t in tokens if t not in known]
@@ -71,9 +80,12 @@ def evaluate_model(model, name: str, source: FrameSource, split: str | Path, out
     """Describe, score and write (OUT/...) one model on a split; the result dict (with `info`)."""
     split, out = Path(split), check_output(out, "evaluation")
     ev = replace(ev, locations=tuple(ev.locations or load_manifest(split)["config"]["locations"]))
+    if ev.swap:
+        check_swaps(model, ev.swap)  # before any frame is described
     table = describe_split(model, source, split, ev, known)
     result = evaluate_split(split, table, ev.query_set, ev.ns, locations=list(ev.locations))
-    result.update(model=name, **(info or {}), **({"degrade": ev.degrade} if ev.degrade else {}))
+    result.update(model=name, **(info or {}), **({"degrade": ev.degrade} if ev.degrade else {}),
+                  **({"swap": list(ev.swap)} if ev.swap else {}))
     write_evaluation(out, result, table)
     if ev.figure:
         retrieval_figure(source.reader, split, ev.locations[0], ev.query_set, table, out / "retrievals.png")
@@ -88,6 +100,9 @@ def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, versi
     run = Run(run)
     model, epoch = run.load_model(epoch)
     info = run.info()
+    if not Path(info["cache"]).is_dir():
+        raise EINetError(f"{run.path}: the cache it was trained from, {info['cache']}, is not there (moved or "
+                         "deleted); preprocess the split into that folder again (the run itself is fine)")
     source = RunData(dataroot, version, split, info["cache"]).frames()
     return evaluate_model(model, info["model"], source, split, out or run.eval_dir(ev.query_set), ev,
                           info={"run": str(run.path), "epoch": epoch, "preset": info["preset"],

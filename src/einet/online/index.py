@@ -155,7 +155,14 @@ class QdrantBackend:
 
     def __init__(self, client, params: dict, dim: int):
         self.kind, self.params, self.dim, self.client = "qdrant", params, dim, client
-        self.count = client.count(params["collection"]).count if client.collection_exists(params["collection"]) else 0
+        where = params.get("url") or "the embedded Qdrant"
+        try:
+            exists = client.collection_exists(params["collection"])
+            self.count = client.count(params["collection"]).count if exists else 0
+        except Exception as err:  # a closed port, a server that is not Qdrant
+            raise EINetError(f"Qdrant at {where}: cannot reach collection {params['collection']!r} "
+                             f"({type(err).__name__}: {err})") from None
+        self.exists = exists
 
     @staticmethod
     def _client(folder: Path, params: dict):
@@ -163,7 +170,16 @@ class QdrantBackend:
             from qdrant_client import QdrantClient
         except ImportError:
             raise EINetError("the qdrant index needs qdrant-client: pip install 'einet[qdrant]'") from None
-        return QdrantClient(url=params["url"]) if params.get("url") else QdrantClient(path=str(folder / "qdrant"))
+        if params.get("url"):
+            return QdrantClient(url=params["url"])
+        try:
+            return QdrantClient(path=str(folder / "qdrant"))
+        except RuntimeError as err:
+            if "already accessed" not in str(err):
+                raise
+            raise EINetError(f"{folder / 'qdrant'}: the map's embedded Qdrant is open in another process (embedded "
+                             "Qdrant allows one at a time); wait for it, or serve the map from a Qdrant server "
+                             "(--index-option url=http://host:6333)") from None
 
     @classmethod
     def create(cls, folder: Path, params: dict, dim: int) -> QdrantBackend:
@@ -199,8 +215,18 @@ class QdrantBackend:
         return []
 
     @classmethod
-    def open(cls, folder: Path, params: dict, dim: int) -> QdrantBackend:
-        return cls(cls._client(folder, params), params, dim)
+    def open(cls, folder: Path, params: dict, dim: int, count: int | None = None) -> QdrantBackend:
+        """The collection of a written map; with `count`, checked to hold that many points (a deleted
+        embedded folder or another map's collection is refused)."""
+        if not params.get("url") and not (folder / "qdrant").is_dir():
+            raise EINetError(f"{folder / 'qdrant'}: the map's embedded Qdrant folder is missing")
+        backend = cls(cls._client(folder, params), params, dim)
+        if count is not None and (not backend.exists or backend.count != count):
+            held = backend.count if backend.exists else "no such collection"
+            backend.client.close()
+            raise EINetError(f"Qdrant collection {params['collection']!r} of {folder}: {held} points where the map "
+                             f"holds {count} (deleted, or another map's collection)")
+        return backend
 
 
 def new_backend(folder: Path, kind: str, params: dict, dim: int):
@@ -209,5 +235,5 @@ def new_backend(folder: Path, kind: str, params: dict, dim: int):
 
 def open_backend(folder: Path, kind: str, params: dict, vectors: np.ndarray):
     if kind == "qdrant":
-        return QdrantBackend.open(folder, params, vectors.shape[1])
+        return QdrantBackend.open(folder, params, vectors.shape[1], count=len(vectors))
     return FaissBackend.open(folder, kind, params, vectors)

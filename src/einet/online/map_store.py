@@ -119,6 +119,12 @@ class PlaceMap:
         backend = open_backend(gen, manifest["index"]["kind"], manifest["index"]["params"], columns["descriptors"])
         return cls(path, manifest, columns, backend)
 
+    def close(self) -> None:
+        """Release the backend (an embedded Qdrant collection admits one open client at a time)."""
+        client = getattr(self.backend, "client", None)
+        if client is not None:
+            client.close()
+
     def entry(self, row: int, distance: float = float("nan")) -> Match:
         x, y, z, yaw = (float(v) for v in self.poses[row])
         return Match(int(row), self.tokens[row].decode(), self.manifest["locations"][self.location_ids[row]],

@@ -8,19 +8,20 @@ from tqdm import tqdm
 
 from ..data import FrameDataset, FrameSource, frame_loader
 from ..errors import EINetError
-from ..spec import request_for
+from ..spec import FrameRequest, request_for
 from .device import to_device
 
 
 def describe(model, source: FrameSource, tokens: list[str], batch_size: int = 8, progress: str | None = None,
-             workers: int = -1) -> np.ndarray:
+             workers: int = -1, request: FrameRequest | None = None) -> np.ndarray:
     """(len(tokens), D) float32 descriptors, in eval mode, on the model's device, the frames read by `workers`
-    loading processes (-1: the default, 0: this one); `progress` names a bar."""
+    loading processes (-1: the default, 0: this one); `progress` names a bar; `request`: what to read
+    (default: what the model reads)."""
     device = next(iter(model.parameters()), torch.zeros(0)).device
     was_training = model.training
     model.eval()
     out = []
-    batches = frame_loader(FrameDataset(source, tokens, request_for(model)), batch_size, workers, device)
+    batches = frame_loader(FrameDataset(source, tokens, request or request_for(model)), batch_size, workers, device)
     with torch.no_grad():
         for batch in tqdm(batches, desc=progress, disable=progress is None, leave=False):
             out.append(model(to_device(batch, device))["descriptor"].float().cpu().numpy())

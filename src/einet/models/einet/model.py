@@ -70,6 +70,9 @@ class EINet(PlaceModel):
     def input_spec(self) -> InputSpec:
         return replace(super().input_spec, pseudo_range=self.pseudo_spec)
 
+    # Intermediates `einet evaluate --swap` can replace (name -> the submodule whose output it is).
+    intermediates = {"pseudo_range": "pseudo_depth"}
+
     @property
     def lidar_channels(self) -> int:
         return 5 if self.cfg.appearance else 1  # EINet-rC reads the range alone
