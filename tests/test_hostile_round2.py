@@ -200,6 +200,26 @@ def test_lidar_points_beyond_10_km_and_images_of_another_size_are_refused(micro_
 
 # Crashes, hangs, resource exhaustion --------------------------------------------------------------------
 
+def test_a_sensor_file_linking_out_of_the_dataroot_is_refused(micro_world, tmp_path):
+    import shutil
+
+    from einet.nuscenes import sensor_path
+
+    world = tmp_path / "world"
+    shutil.copytree(micro_world, world, symlinks=True)
+    frame = NuScenesReader(world, VERSION).frames()[0]
+    (tmp_path / "secret").write_bytes(b"\0" * 40)
+    (world / frame.lidar.filename).unlink()
+    (world / frame.lidar.filename).symlink_to(tmp_path / "secret")
+    with pytest.raises(SensorFileError, match="a sensor file that links out of the dataroot"):
+        sensor_path(world, frame.lidar)
+    linked = tmp_path / "linked-world"  # a dataroot whose sample folders live on another disk still reads
+    linked.mkdir()
+    for entry in micro_world.iterdir():
+        (linked / entry.name).symlink_to(entry)
+    assert read_lidar(sensor_path(linked, frame.lidar)).shape[1] == 5
+
+
 def test_sensor_files_that_would_hang_or_exhaust_a_read_are_refused(tmp_path):
     os.mkfifo(tmp_path / "fifo.pcd.bin")
     with pytest.raises(SensorFileError, match="fifo.pcd.bin: LiDAR file is not a regular file"):
@@ -240,6 +260,58 @@ def test_a_scan_of_only_ego_returns_is_a_per_frame_error_that_skip_bad_skips(mic
         assert main([str(a) for a in [*argv, "--out", tmp_path / "c2", "--skip-bad"]]) == 1  # 1: some were bad
         report = json.loads((tmp_path / "c2" / "report.json").read_text())
         assert [b["token"] for b in report["bad_frames"]] == [frame.sample_token]
+
+
+@pytest.mark.parametrize("command", ["train", "map build"])
+def test_ctrl_c_in_train_and_map_build_is_one_line(command, tiny_train_inputs, tmp_path, capsys, monkeypatch):
+    from einet.online import PlaceRecognizer
+    from einet.train.trainer import Trainer
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    world, split, cache = tiny_train_inputs
+    if command == "train":
+        monkeypatch.setattr(Trainer, "epoch", interrupted)
+        argv = ["train", "--dataroot", world, "--split", split, "--cache", cache, "--model", "ot", "--preset",
+                "tiny", "--epochs", "1", "--steps-per-epoch", "1", "--quiet", "--out", tmp_path / "out"]
+    else:
+        monkeypatch.setattr(PlaceRecognizer, "describe_frames", interrupted)
+        argv = ["map", "build", "--model", "scan_context_lidar", "--dataroot", world, "--scenes",
+                _scenes(world)[0], "--quiet", "--map", tmp_path / "out"]
+    assert main([str(a) for a in argv]) == 130
+    assert capsys.readouterr().err.strip() == f"einet {command.split()[0]}: interrupted; nothing half-written was kept"
+    assert not (tmp_path / "out" / "checkpoints").exists() and not (tmp_path / "out" / "manifest.json").exists()
+
+
+@pytest.mark.parametrize("code,reason", [(errno.EROFS, "Read-only file system"), (errno.EACCES, "Permission denied")])
+def test_a_read_only_or_forbidden_folder_is_one_line(code, reason, micro_world, tmp_path, capsys, monkeypatch):
+    import einet.online.map_store as store
+
+    def refused(*args, **kwargs):  # as the kernel answers a write there (the tests run as root: simulated)
+        raise OSError(code, reason, str(tmp_path / "m" / "gen-000001.partial" / "descriptors.npy"))
+
+    monkeypatch.setattr(store.np, "save", refused)
+    err = error_of(["map", "build", "--model", "scan_context_lidar", "--dataroot", micro_world, "--scenes",
+                    _scenes(micro_world)[0], "--map", tmp_path / "m", "--quiet"], capsys, code=1)
+    assert err.endswith(f"descriptors.npy: {reason}")
+
+
+def test_export_of_nan_weights_writes_no_model(tiny_train_inputs, tmp_path, capsys):
+    pytest.importorskip("onnxruntime")
+    from safetensors.torch import load_file, save_file
+
+    world, split, cache = tiny_train_inputs
+    run = tmp_path / "run"
+    assert main(["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--model", "ot",
+                 "--preset", "tiny", "--epochs", "1", "--steps-per-epoch", "1", "--no-validate", "--quiet",
+                 "--out", str(run)]) == 0
+    weights = run / "checkpoints" / "epoch_001.safetensors"
+    tensors = load_file(str(weights))
+    save_file({k: v.fill_(float("nan")) if k.startswith("model.") and v.is_floating_point() else v
+               for k, v in tensors.items()}, str(weights))
+    err = error_of(["export", "--run", run, "--out", tmp_path / "ot.onnx"], capsys)
+    assert "not finite" in err and "no model was exported" in err and not (tmp_path / "ot.onnx").exists()
 
 
 def test_ctrl_c_and_a_full_disk_end_in_one_line(micro_world, micro_split, tmp_path, capsys, monkeypatch):
@@ -382,3 +454,11 @@ def test_a_second_open_of_an_embedded_qdrant_map_is_one_line(qdrant_maps):
     finally:
         first.close()
     PlaceMap.open(qdrant_maps / "a").close()  # free again once the first is closed
+
+
+def test_a_qdrant_server_that_does_not_answer_is_one_line(tmp_path):
+    pytest.importorskip("qdrant_client")
+    from einet.online.index import QdrantBackend
+
+    with pytest.raises(EINetError, match="Qdrant at http://127.0.0.1:9: cannot reach collection 'einet'"):
+        QdrantBackend.open(tmp_path, {"collection": "einet", "url": "http://127.0.0.1:9"}, 4)  # port 9: closed

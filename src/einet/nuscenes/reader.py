@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DatasetError
+from ..errors import DatasetError, SensorFileError
 from ..geometry import make_transform
 from .frame import Frame, SensorFrame
 from .schema import CAMERAS, LIDAR, LOCATIONS
@@ -225,10 +225,16 @@ class NuScenesReader:
 
 
 def sensor_path(dataroot: str | Path, sensor: SensorFrame | str) -> Path:
-    """`dataroot / filename`, refusing names that would leave the dataroot."""
+    """`dataroot / filename`, refusing names that would leave the dataroot, and a sensor file that is itself a
+    symlink out of the dataroot (folders linked to another disk, as datasets often are, are fine)."""
     filename = sensor if isinstance(sensor, str) else sensor.filename
     _check_relative(filename, "<path>" if isinstance(sensor, str) else sensor.token)
-    return Path(dataroot) / filename
+    path = Path(dataroot) / filename
+    if path.is_symlink():
+        root, target = Path(dataroot).resolve(), path.resolve()
+        if root not in target.parents:
+            raise SensorFileError(f"{path}: a sensor file that links out of the dataroot (to {target})")
+    return path
 
 
 def _index(rows: list, path: Path) -> dict:
