@@ -111,3 +111,13 @@ def tiny_train_inputs(tiny_world, tmp_path_factory):
     assert main(["preprocess", "--dataroot", str(tiny_world), "--split", str(root / "split"), "--out",
                  str(root / "cache"), "--image-size", "96x64", "--workers", "2", "--quiet"]) == 0
     return tiny_world, root / "split", root / "cache"
+
+
+def train_tiny_ot(inputs, out) -> None:
+    """A one-step OT run (tiny preset) of `inputs` = tiny_train_inputs into `out`, through the CLI."""
+    from einet.cli import main
+
+    world, split, cache = inputs
+    assert main(["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--model", "ot",
+                 "--preset", "tiny", "--epochs", "1", "--steps-per-epoch", "1", "--no-validate", "--quiet",
+                 "--out", str(out)]) == 0

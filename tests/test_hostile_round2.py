@@ -20,6 +20,8 @@ from einet.errors import DatasetError, EINetError, SensorFileError
 from einet.io import writer_lock
 from einet.nuscenes import NuScenesReader, read_image, read_lidar
 
+from .conftest import train_tiny_ot
+
 VERSION = "v1.0-trainval"
 
 
@@ -301,11 +303,8 @@ def test_export_of_nan_weights_writes_no_model(tiny_train_inputs, tmp_path, caps
     pytest.importorskip("onnxruntime")
     from safetensors.torch import load_file, save_file
 
-    world, split, cache = tiny_train_inputs
     run = tmp_path / "run"
-    assert main(["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--model", "ot",
-                 "--preset", "tiny", "--epochs", "1", "--steps-per-epoch", "1", "--no-validate", "--quiet",
-                 "--out", str(run)]) == 0
+    train_tiny_ot(tiny_train_inputs, run)
     weights = run / "checkpoints" / "epoch_001.safetensors"
     tensors = load_file(str(weights))
     save_file({k: v.fill_(float("nan")) if k.startswith("model.") and v.is_floating_point() else v
@@ -388,9 +387,7 @@ def test_run_epochs_sort_as_numbers_and_epoch_0_is_refused(tmp_path):
 def test_a_run_whose_cache_moved_says_so(tiny_train_inputs, tmp_path, capsys):
     world, split, cache = tiny_train_inputs
     run = tmp_path / "run"
-    assert main(["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--model", "ot",
-                 "--preset", "tiny", "--epochs", "1", "--steps-per-epoch", "1", "--no-validate", "--quiet",
-                 "--out", str(run)]) == 0
+    train_tiny_ot(tiny_train_inputs, run)
     info = json.loads((run / "run.json").read_text())
     (run / "run.json").write_text(json.dumps({**info, "cache": str(tmp_path / "moved-cache")}))
     err = error_of(["evaluate", "--dataroot", world, "--run", run, "--split", split], capsys)

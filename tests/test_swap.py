@@ -16,7 +16,7 @@ from einet.models.layers.overlap import pool_columns
 from einet.nuscenes import NuScenesReader
 from einet.spec import request_for
 
-from .conftest import SMALLER_EINET
+from .conftest import SMALLER_EINET, train_tiny_ot
 
 
 def _ar1(result) -> float:
@@ -97,9 +97,7 @@ def test_a_channel_and_an_intermediate_take_the_partners(setting):
 def test_the_cli_writes_the_swapped_scores_beside_the_clean_ones(tiny_train_inputs, tmp_path, capsys):
     world, split, cache = tiny_train_inputs
     run = tmp_path / "run"
-    assert main(["train", "--dataroot", str(world), "--split", str(split), "--cache", str(cache), "--model", "ot",
-                 "--preset", "tiny", "--epochs", "1", "--steps-per-epoch", "1", "--no-validate", "--quiet",
-                 "--out", str(run)]) == 0
+    train_tiny_ot(tiny_train_inputs, run)
     assert main(["evaluate", "--dataroot", str(world), "--run", str(run), "--split", str(split), "--swap",
                  "lidar_range:range"]) == 0
     result = json.loads((run / "eval-test-swap-lidar_range_range" / "results.json").read_text())
