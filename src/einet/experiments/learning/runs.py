@@ -27,8 +27,8 @@ def continue_from(base: Run, dest, ws: LearningWorkspace) -> Run:
     """Start `dest` as a fork of the finished run `base`; the log's last row (that epoch is validated by
     `final_scores`, not in the loop) gets base's validation AR@N."""
     epoch = base.latest_epoch()
-    identity = {"epoch": epoch, "weights_sha256": base.weights_sha256(epoch)} if epoch else {"epoch": "none"}
-    val = reusable(base.eval_dir("val"), ws.split, NS, identity)
+    val = None if epoch is None else reusable(base.eval_dir("val"), ws.split, NS,
+                                              {"epoch": epoch, "weights_sha256": base.weights_sha256(epoch)})
     if val is None:
         raise EINetError(f"{dest} continues {base.path}: train and score that run first "
                          f"(--models {base.path.parent.name})")
