@@ -38,6 +38,8 @@ VARIANTS = {
     **{f"{m}_long": (m, {}, OT_STEPS) for m in ("lcpr", "einet", "einet_rl", "einet_rc")},
     **{f"einet_lr{lr}": ("einet", {}, {"lr": float(lr)}) for lr in ("3e-5", "5e-5", "3e-4", "1e-3")},
     "einet_long_warmup": ("einet", {}, {**OT_STEPS, "warmup_steps": 400}),
+    # The OT module's 1x1 convolutions with biases, as this project had them before it matched OverlapTransformer.
+    **{f"{m}_bias": (m, {"ot_bias": True}, {}) for m in ("ot", "einet", "einet_rl", "einet_rc")},
     # Twice OT's schedule: where each curve levels off.
     **{f"{m}_xlong": (m, {}, {**OT_STEPS, "epochs": 2 * OT_STEPS["epochs"]}) for m in ("ot", "lcpr", "einet")},
 }

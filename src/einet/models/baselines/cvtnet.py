@@ -44,6 +44,7 @@ class CVTNetConfig:
     clusters: int = 64
     part_dim: int = 256  # each of the three descriptor parts
     share_side_vlad: bool = True
+    ot_bias: bool = False  # biases in the OT modules' 1x1 convs (CVTNet's, like OT's, have none)
     margin: float = 0.5
 
 
@@ -64,8 +65,8 @@ class CVTNet(PlaceModel):
     def __init__(self, cfg: CVTNetConfig):
         super().__init__()
         self.cfg = cfg
-        views = [OverlapModule(cfg.lidar_height, 5, cfg.d_model, cfg.heads, cfg.feedforward, cfg.features)
-                 for _ in range(2)]
+        views = [OverlapModule(cfg.lidar_height, 5, cfg.d_model, cfg.heads, cfg.feedforward, cfg.features,
+                               bias=cfg.ot_bias) for _ in range(2)]
         self.range_encoder, self.bev_encoder = views
         self.cross = CrossTransformer(cfg.features, cfg.cross_heads, cfg.cross_blocks, cfg.cross_feedforward)
         self.fused_vlad = NetVLADLoupe(2 * cfg.features, cfg.clusters, cfg.part_dim)

@@ -35,6 +35,7 @@ class OTConfig:
     clusters: int = 64
     descriptor_dim: int = 256
     margin: float = 0.5
+    ot_bias: bool = False  # biases in the 1x1 convs to d_model and the merge (OT's convLast1/2 have none)
 
 
 PRESETS = {"paper": OTConfig(),
@@ -55,7 +56,8 @@ class OverlapTransformer(PlaceModel):
     def __init__(self, cfg: OTConfig):
         super().__init__()
         self.cfg = cfg
-        self.encoder = OverlapModule(cfg.lidar_height, 1, cfg.d_model, cfg.heads, cfg.feedforward, cfg.features)
+        self.encoder = OverlapModule(cfg.lidar_height, 1, cfg.d_model, cfg.heads, cfg.feedforward, cfg.features,
+                                     bias=cfg.ot_bias)
         self.vlad = NetVLADLoupe(cfg.features, cfg.clusters, cfg.descriptor_dim, gating=True)
 
     def forward(self, batch: dict) -> dict:

@@ -33,6 +33,7 @@ class EINetConfig:
     d_model: int = 256
     ot_heads: int = 4
     ot_feedforward: int = 1024
+    ot_bias: bool = False  # biases in the OT modules' 1x1 convs (OverlapTransformer's have none)
     cross_blocks: int = 2
     cross_heads: int = 4
     clusters: int = 64

@@ -49,9 +49,10 @@ class EINet(PlaceModel):
                                           fov_down_deg=down, outside=cfg.pseudo_outside)
         self.pseudo_depth = PseudoDepthProjection(self.pseudo_spec)
         lidar_channels = 5 if cfg.appearance else 1
-        self.ot_camera = OverlapModule(cfg.pseudo_range_height, 1, cfg.d_model, cfg.ot_heads, cfg.ot_feedforward)
+        self.ot_camera = OverlapModule(cfg.pseudo_range_height, 1, cfg.d_model, cfg.ot_heads, cfg.ot_feedforward,
+                                       bias=cfg.ot_bias)
         self.ot_lidar = OverlapModule(cfg.lidar_height, lidar_channels, cfg.d_model, cfg.ot_heads,
-                                      cfg.ot_feedforward)
+                                      cfg.ot_feedforward, bias=cfg.ot_bias)
         self.fusion = CrossModalTransformer(cfg.d_model, cfg.cross_heads, cfg.cross_blocks, cfg.clusters,
                                             cfg.descriptor_dim)
         self.posenet = PoseNet(self.camera.channels[-1])

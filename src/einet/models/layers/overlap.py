@@ -5,7 +5,10 @@ column stays its own feature, then a 1x1 conv to d_model and one transformer enc
 positional encoding turn the W columns into a sentence of W tokens (facts from haomo-ai/OverlapTransformer).
 For 32 rows the stack is OT's 32-beam (Haomo) variant, the CVTNet encoder; for other heights (the
 352-row pseudo range image) we stack (3, 1) convolutions of stride 2 until one row is left (our choice).
-BatchNorm is left out as in OT, whose BN layers are never called.
+BatchNorm is left out as in OT, whose BN layers are never called. The 1x1 convolutions to d_model and the merge
+have no bias, as OT's convLast1 and convLast2: with a bias a token can be that bias rather than a function of
+its column, and at initialisation the descriptors of different places collapse (`bias=True` keeps the variant
+that docs/baselines.md measured against this one).
 """
 
 from __future__ import annotations
@@ -47,12 +50,12 @@ class OverlapModule(nn.Module):
     OverlapTransformer itself widens cat(conv, transformer) to 1024, CVTNet to 2 * d_model)."""
 
     def __init__(self, height: int, in_channels: int, d_model: int = 256, heads: int = 4, feedforward: int = 1024,
-                 out_channels: int | None = None):
+                 out_channels: int | None = None, bias: bool = False):
         super().__init__()
         self.collapse = height_collapse_layers(height, in_channels)
-        self.to_model = nn.Sequential(nn.Conv2d(128, d_model, 1), nn.ReLU(inplace=True))
+        self.to_model = nn.Sequential(nn.Conv2d(128, d_model, 1, bias=bias), nn.ReLU(inplace=True))
         self.transformer = nn.TransformerEncoderLayer(d_model, heads, feedforward, dropout=0.0, batch_first=True)
-        self.merge = nn.Sequential(nn.Conv1d(2 * d_model, out_channels or d_model, 1), nn.ReLU(inplace=True))
+        self.merge = nn.Sequential(nn.Conv1d(2 * d_model, out_channels or d_model, 1, bias=bias), nn.ReLU(inplace=True))
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         x = self.collapse(image)
