@@ -33,6 +33,11 @@ def test_targets_compare_only_models_that_were_trained():
     assert targets["EINet above LCPR and OT"] is True
     assert targets["ablation order (EINet > EINet-rC > EINet-rL)"] == "einet > einet_rc > einet_rl"
     assert targets["EINet at or above the training-free fusion"] is True
+    assert targets["EINet+ above LCPR and OT"] == "not measured"
+    _, targets = check_targets([*table, entry("einet_plus", [41, 43, 47])], 44.0)
+    assert targets["EINet+ above LCPR and OT"] is True  # 43.7 against OT's 41
+    assert targets["EINet+ seed spread of AR@1 <= 5 points"] is False  # 6 points
+    assert targets["EINet+ at or above the training-free fusion"] is False
 
 
 def test_the_steps_comparison_compares_the_models_on_ots_schedule():

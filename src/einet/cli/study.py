@@ -25,10 +25,10 @@ def register(sub) -> None:
                                    "study's folder (--work): nothing is made twice.")
     cmds = p.add_subparsers(dest="study_command", metavar="STUDY", required=True)
     s = cmds.add_parser("learning", help="train every row for every seed; the table, the targets, the curves",
-                        description="Train OT, LCPR, EINet, EINet-rL and EINet-rC (or variants) on the medium "
-                                    "world's strict split, three seeds each, one recipe; score the last epoch on the "
-                                    "test queries beside the training-free floor. Writes OUT/learning[-TAG]."
-                                    "{json,md,png}. Stopped and started again, it continues.")
+                        description="Train OT, LCPR, EINet, EINet-rL, EINet-rC and EINet+ (or variants) on the "
+                                    "medium world's strict split, three seeds each, one recipe; score the last epoch "
+                                    "on the test queries beside the training-free floor. Writes "
+                                    "OUT/learning[-TAG].{json,md,png}. Stopped and started again, it continues.")
     _work_arg(s)
     s.add_argument("--out", type=Path, default=Path(WORK) / "report", help="report folder (default: WORK/report)")
     s.add_argument("--seeds", type=comma_list(int), default=(0, 1, 2), metavar="A,B,...",

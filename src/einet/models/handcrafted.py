@@ -20,6 +20,7 @@ from torch import nn
 
 from ..spec import IMAGENET_MEAN, IMAGENET_STD
 from .base import PlaceModel
+from .layers.views import pair_opposite_views
 from .registry import register_model
 
 
@@ -93,25 +94,10 @@ class ColourLayoutCamera(PlaceModel):
         # that fills it).
         features = relative_colour(cells, 2, (1, 3), self.intensity_weight)  # (B, V, 4, cells)
         if self.direction_invariant:
-            features = self.pair_opposite_views(features)
+            features = pair_opposite_views(features)
         features = features.flatten(1)
         # Signed square root (power normalisation): no single large cell, a sky or a bright wall, dominates.
         return {"descriptor": _l2(features.sign() * features.abs().sqrt())}
-
-    @staticmethod
-    def pair_opposite_views(features: torch.Tensor) -> torch.Tensor:
-        """(B, V, ...) per-view features of a ring of V cameras -> (B, V, ...) invariant to a half turn.
-
-        Driving a street the other way, the rear camera sees what the front camera saw before (and the
-        rear-left what the front-right saw, ...): a shift by half the ring. The sum and the absolute
-        difference of each view and its opposite do not change under that shift, and keep how the two differ.
-        """
-        views = features.shape[1]
-        if views % 2:
-            raise ValueError(f"colour_layout_camera: {views} views; pairing opposite views needs an even ring")
-        half = views // 2
-        opposite = features.roll(half, dims=1)
-        return torch.cat([(features + opposite)[:, :half], (features - opposite).abs()[:, :half]], 1)
 
 
 class HandcraftedFusion(PlaceModel):

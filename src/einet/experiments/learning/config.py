@@ -24,6 +24,7 @@ SCHEDULES = {
     "einet": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
     "einet_rl": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
     "einet_rc": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
+    "einet_plus": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),  # EINet's schedule
 }
 OT_STEPS = {k: SCHEDULES["ot"][k] for k in ("epochs", "steps_per_epoch")}
 # name -> (model, config overrides, schedule changes).
@@ -35,7 +36,7 @@ VARIANTS = {
     "einet_warmup": ("einet", {}, {"warmup_steps": 400}),  # the camera branch learns depth first
     "einet_96x64": ("einet", {"image_height": 64, "image_width": 96, "cvt_grid": (2, 3)}, {"epochs": 2}),
     # The fusion models on OT's schedule: how they rank when each gets as many tuples as OT.
-    **{f"{m}_long": (m, {}, OT_STEPS) for m in ("lcpr", "einet", "einet_rl", "einet_rc")},
+    **{f"{m}_long": (m, {}, OT_STEPS) for m in ("lcpr", "einet", "einet_rl", "einet_rc", "einet_plus")},
     **{f"einet_lr{lr}": ("einet", {}, {"lr": float(lr)}) for lr in ("3e-5", "5e-5", "3e-4", "1e-3")},
     "einet_long_warmup": ("einet", {}, {**OT_STEPS, "warmup_steps": 400}),
     # The OT module's 1x1 convolutions with biases, as this project had them before it matched OverlapTransformer.

@@ -57,6 +57,13 @@ def check_targets(table: list[dict], fusion: float) -> tuple[dict, dict]:
         "ablation order (EINet > EINet-rC > EINet-rL)": " > ".join(rows[m]["model"] for m in sorted(
             (m for m in ("einet", "einet_rc", "einet_rl") if m in mean1), key=lambda m: -mean1[m])),
         "EINet at or above the training-free fusion": mean1["einet"] >= fusion if "einet" in mean1 else "not measured",
+        "EINet+ above LCPR and OT": (mean1["einet_plus"] > max(mean1["lcpr"], mean1["ot"])
+                                     if {"einet_plus", "lcpr", "ot"} <= set(mean1) else "not measured"),
+        "EINet+ seed spread of AR@1 <= 5 points": (spread[rows["einet_plus"]["model"]] <= 5
+                                                   if "einet_plus" in rows and len(rows["einet_plus"]["ar@1"]) > 1
+                                                   else "not measured"),
+        "EINet+ at or above the training-free fusion": (mean1["einet_plus"] >= fusion if "einet_plus" in mean1
+                                                         else "not measured"),
     }
     return spread, targets
 

@@ -97,4 +97,5 @@ class CameraBranch(nn.Module):
         b, v = images.shape[:2]
         features = self.encode(images)
         deepest = features[-1]
-        return {"depth": self.decode(features, v), "encoder_features": deepest.reshape(b, v, *deepest.shape[1:])}
+        return {"depth": self.decode(features, v), "encoder_features": deepest.reshape(b, v, *deepest.shape[1:]),
+                "scales": features}  # the five encoder outputs of the B*V views (EINet+'s appearance path)

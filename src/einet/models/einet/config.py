@@ -40,6 +40,10 @@ class EINetConfig:
     descriptor_dim: int = 256
     appearance: bool = True  # False: EINet-rC, the LiDAR branch reads the range only
     depth_supervision: bool = True  # False: EINet-rL (lambda_d = 0)
+    # EINet+ (einet_plus, our addition): a learned appearance path from one encoder scale into the descriptor.
+    appearance_path: bool = False
+    appearance_scale: int = 1  # the encoder output it reads: 0 the stem, 1..4 layer1..layer4
+    appearance_grid: tuple[int, int] = (4, 8)  # cells per view (rows, columns), as the colour layout's
     loss_weights: dict = field(default_factory=lambda: {"depth": 0.01, "triplet": 1.0, "reprojection": 0.01})
     depth_reduction: str = "mean"  # L_d over its points: "mean" (the weights' scale) or "sum" (as printed)
     reprojection_reduction: str = "mean"  # L_r over its pixels, likewise
@@ -60,6 +64,12 @@ class EINetConfig:
         if len(self.pseudo_fov_deg) != 2 or not self.pseudo_fov_deg[0] > self.pseudo_fov_deg[1]:
             raise EINetError(f"EINet config: 'pseudo_fov_deg' must be (up, down) with up > down, got "
                              f"{self.pseudo_fov_deg!r}")
+        if self.appearance_scale not in range(5):
+            raise EINetError(f"EINet config: 'appearance_scale' must be 0 (the stem) to 4 (layer4), got "
+                             f"{self.appearance_scale!r}")
+        if len(self.appearance_grid) != 2 or min(self.appearance_grid) < 1:
+            raise EINetError(f"EINet config: 'appearance_grid' must be two positive cell counts, got "
+                             f"{self.appearance_grid!r}")
         if self.negative_reduction not in ("sum", "max"):
             raise EINetError(f"EINet config: 'negative_reduction' must be sum or max, got {self.negative_reduction!r}")
 

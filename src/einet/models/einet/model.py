@@ -16,12 +16,14 @@ from __future__ import annotations
 from dataclasses import replace
 
 import torch
+from torch import nn
 
 from ...geometry import RangeImageSpec
 from ...spec import InputSpec
 from ..base import PlaceModel
 from ..layers.overlap import OverlapModule, pool_columns
 from ..losses import depth_loss
+from .appearance import AppearancePath, sum_of_two
 from .camera import CameraBranch
 from .config import PRESETS, EINetConfig
 from .fusion import CrossModalTransformer
@@ -56,6 +58,13 @@ class EINet(PlaceModel):
         self.fusion = CrossModalTransformer(cfg.d_model, cfg.cross_heads, cfg.cross_blocks, cfg.clusters,
                                             cfg.descriptor_dim)
         self.posenet = PoseNet(self.camera.channels[-1])
+        # EINet+'s appearance path, created last: without it every parameter draws the same numbers as EINet's.
+        self.appearance_path, self.appearance_combine = None, None
+        if cfg.appearance_path:
+            channels = self.camera.channels[cfg.appearance_scale]
+            self.appearance_path = AppearancePath(channels, self.camera.views, cfg.appearance_grid,
+                                                  cfg.descriptor_dim)
+            self.appearance_combine = sum_of_two(cfg.descriptor_dim)
 
     @property
     def warmup(self) -> str:
@@ -71,8 +80,13 @@ class EINet(PlaceModel):
     def input_spec(self) -> InputSpec:
         return replace(super().input_spec, pseudo_range=self.pseudo_spec)
 
-    # Intermediates `einet evaluate --swap` can replace (name -> the submodule whose output it is).
-    intermediates = {"pseudo_range": "pseudo_depth"}
+    @property
+    def intermediates(self) -> dict[str, str]:
+        """What `einet evaluate --swap` can replace besides the inputs: name -> the submodule whose output it is."""
+        names = {"pseudo_range": "pseudo_depth"}
+        if self.appearance_path is not None:
+            names["appearance"] = "appearance_path"
+        return names
 
     @property
     def lidar_channels(self) -> int:
@@ -85,7 +99,12 @@ class EINet(PlaceModel):
         lidar = batch["lidar_range"] if self.cfg.appearance else batch["lidar_range"][:, :1]
         tokens_c = self.ot_camera(pool_columns(pseudo, self.cfg.column_pool))
         tokens_l = self.ot_lidar(pool_columns(lidar, self.cfg.column_pool))
-        return {"descriptor": self.fusion(tokens_c, tokens_l), "depth": camera["depth"], "pseudo_range": pseudo,
+        descriptor = self.fusion(tokens_c, tokens_l)
+        if self.appearance_path is not None:
+            appearance = self.appearance_path(camera["scales"][self.cfg.appearance_scale])
+            descriptor = nn.functional.normalize(self.appearance_combine(torch.cat([descriptor, appearance], 1)),
+                                                 dim=-1)
+        return {"descriptor": descriptor, "depth": camera["depth"], "pseudo_range": pseudo,
                 "encoder_features": camera["encoder_features"]}
 
     def training_loss(self, outputs: dict, batch: dict, positives: int, negatives: int,
