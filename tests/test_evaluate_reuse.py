@@ -38,3 +38,30 @@ def test_validation_after_test_describes_only_the_validation_queries(tiny_train_
     a, b = (load_descriptors(tmp_path / name / "descriptors.npz") for name in ("val", "val-fresh"))
     # Equal up to float rounding: a batch of other frames changes the order of a few reductions.
     assert a.keys() == b.keys() and all(np.allclose(a[t], b[t], atol=1e-5) for t in a)
+
+
+def test_a_swap_after_the_clean_pass_describes_only_the_queries(tiny_train_inputs, tmp_path, monkeypatch):
+    """The database stays clean under --swap, so the clean pass's descriptors serve it; the queries are not
+    taken from `known` (they are changed)."""
+    world, split, cache = tiny_train_inputs
+    loader = CachedFrames(NuScenesReader(world, "v1.0-trainval"), cache)
+    torch.manual_seed(0)
+    model = create_model("ot", preset="tiny")
+    evaluate_model(model, "ot", loader, split, tmp_path / "test", Evaluation("test", figure=False))
+    known = load_descriptors(tmp_path / "test" / "descriptors.npz")
+    described = []
+    real_describe = run_module.describe
+
+    def counting_describe(model, loader, tokens, *args, **kwargs):
+        described.extend(tokens)
+        return real_describe(model, loader, tokens, *args, **kwargs)
+
+    monkeypatch.setattr(run_module, "describe", counting_describe)
+    ev = Evaluation("test", figure=False, swap=("lidar_range:range",))
+    reused = evaluate_model(model, "ot", loader, split, tmp_path / "swap", ev, known=known)
+    test = load_set(split, "boston-seaport", "test").tokens
+    assert sorted(described) == sorted(test)  # the queries, swapped; no database frame
+    described.clear()
+    fresh = evaluate_model(model, "ot", loader, split, tmp_path / "swap-fresh", ev)
+    assert len(described) > len(test)
+    assert reused["locations"] == fresh["locations"]

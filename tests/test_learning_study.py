@@ -147,3 +147,30 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     again = run_learning(tmp_path / "work", tmp_path / "report", cfg, progress=False)
     assert again["table"][0]["ar@1"] == payload["table"][0]["ar@1"]
     assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps  # nothing scored again
+    from einet.experiments.learning.attribution import attribution
+
+    swaps = attribution(ws, ("ot",), (0,), workers=0)
+    assert swaps["runs"][0]["clean"] == payload["table"][0]["ar@1"][0]
+    assert list(swaps["runs"][0]["swapped"]) == ["LiDAR range"]  # the one input OT reads
+    assert (ws.run("ot", 0) / "eval-test-swap-lidar_range_range" / "results.json").is_file()
+    stamps = {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")}
+    assert attribution(ws, ("ot",), (0,), workers=0) == swaps
+    assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps
+
+
+def test_attribution_swaps_what_each_model_reads_and_tabulates_the_seeds(tmp_path, capsys):
+    from einet.cli import main
+    from einet.experiments.learning.attribution import SWAPS, markdown, reads
+    from einet.models import create_model
+
+    readable = {name: [c for c, keys in SWAPS.items() if reads(create_model(name, preset="tiny"), keys)]
+                for name in ("ot", "lcpr", "einet", "einet_rc", "einet_plus")}
+    assert readable == {"ot": ["LiDAR range"], "lcpr": ["LiDAR range", "images"],
+                        "einet": ["LiDAR range", "pseudo range", "rendered colours", "images"],
+                        "einet_rc": ["LiDAR range", "pseudo range", "images"],
+                        "einet_plus": ["LiDAR range", "pseudo range", "rendered colours", "appearance path", "images"]}
+    cells = {"clean": {"mean": 30.0, "min": 28.0, "max": 32.0}, "LiDAR range": {"mean": 1.0, "min": 0.5, "max": 1.5}}
+    text = markdown({"seeds": [0, 1], "swaps": SWAPS, "summary": {"ot": cells}})
+    assert "| ot | 30.0 [28.0, 32.0] | 1.0 [0.5, 1.5] | - | - | - | - |" in text
+    assert main(["study", "attribution", "--work", str(tmp_path), "--models", "ot", "--seeds", "0"]) != 0
+    assert "einet study learning" in capsys.readouterr().err  # the command that makes the missing run

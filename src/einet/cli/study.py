@@ -65,6 +65,20 @@ def register(sub) -> None:
     g.add_argument("--out", type=Path, default=None, help="write the results as JSON here")
     g.set_defaults(func=run_loss_scale)
 
+    a = cmds.add_parser("attribution", help="trained runs scored with one input swapped: what each model uses",
+                        description="Each trained run of the learning study (its last checkpoint) scores the test "
+                                    "queries with one input of every query (the LiDAR range, EINet's pseudo range, "
+                                    "the rendered colours, EINet+'s appearance path, the images) taken from a frame "
+                                    "at least 100 m away, the database unchanged. Writes OUT/attribution.{json,md}.")
+    _work_arg(a)
+    a.add_argument("--models", type=comma_list(), default=tuple(SCHEDULES), metavar="A,B,...",
+                   help=f"rows (comma-separated; default: {','.join(SCHEDULES)})")
+    a.add_argument("--seeds", type=comma_list(int), default=(0, 1, 2), metavar="A,B,...",
+                   help="seeds (comma-separated; default: 0,1,2)")
+    a.add_argument("--out", type=Path, default=Path(WORK) / "report", help="report folder (default: WORK/report)")
+    add_workers_arg(a)
+    a.set_defaults(func=run_attribution)
+
     f = cmds.add_parser("figures", help="draw the learning curves of every learning[-TAG].json in a folder",
                         description="What `make docs` runs: RESULTS/learning[-TAG].json -> OUT/learning[-TAG].png.")
     f.add_argument("--results", type=Path, required=True, help="folder of learning[-TAG].json")
@@ -136,6 +150,19 @@ def run_loss_scale(args) -> int:
            [[red, *[f"{m[t]:.3g}" for t in TERMS], f"{m['triplet_lidar_branch']:.3g}",
              *[f"{m[t + '_value']:.3g}" for t in TERMS]] for red, m in results.items()])
     _written(results, args.out)
+    return 0
+
+
+def run_attribution(args) -> int:
+    from ..experiments.learning.attribution import attribution, markdown
+    from ..experiments.learning.workspace import LearningWorkspace
+    from ..io import write_bytes, write_json
+
+    payload = attribution(LearningWorkspace(args.work), args.models, args.seeds, args.workers)
+    text = markdown(payload)
+    write_json(args.out / "attribution.json", payload)
+    write_bytes(args.out / "attribution.md", text.encode())
+    print(text + f"\nwritten {args.out / 'attribution.json'}, {args.out / 'attribution.md'}")
     return 0
 
 

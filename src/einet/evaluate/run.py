@@ -46,7 +46,8 @@ class Evaluation:
 def describe_split(model, source: FrameSource, split: Path, ev: Evaluation, known: dict | None = None
                    ) -> dict[str, np.ndarray]:
     """token -> descriptor of every database and query frame. `known` (token -> vector from the same model,
-    e.g. another query set's descriptors.npz) is reused, not described again (clean sensors only)."""
+    e.g. another query set's descriptors.npz) is reused for clean frames, not described again: all of them,
+    or the database's when the queries are degraded or swapped."""
     database = sorted({t for loc in ev.locations for t in load_set(split, loc, "database").tokens})
     queries = sorted({t for loc in ev.locations for t in load_set(split, loc, ev.query_set).tokens})
     if ev.degrade or ev.swap:  # the queries changed; a query also in the database stays clean there
@@ -56,13 +57,18 @@ def describe_split(model, source: FrameSource, split: Path, ev: Evaluation, know
         if ev.swap:
             net, changed = swapped(model, changed, ev.swap, far_partners(split, ev.locations, ev.query_set))
         database = [t for t in database if t not in set(queries)]
-        return {**dict(zip(database, describe(model, source, database, workers=ev.workers))),
+        return {**described_clean(model, source, database, known, ev.workers),
                 **dict(zip(queries, describe(net, changed, queries, workers=ev.workers,
                                              request=request_for(model))))}
-    tokens = sorted(set(database) | set(queries))
+    return described_clean(model, source, sorted(set(database) | set(queries)), known, ev.workers)
+
+
+def described_clean(model, source: FrameSource, tokens: list[str], known: dict | None, workers: int
+                    ) -> dict[str, np.ndarray]:
+    """token -> descriptor of clean frames, taken from `known` where it has them."""
     known = known or {}
     missing = [t for t in tokens if t not in known]
-    described = dict(zip(missing, describe(model, source, missing, workers=ev.workers))) if missing else {}
+    described = dict(zip(missing, describe(model, source, missing, workers=workers))) if missing else {}
     return {t: known[t] if t in known else described[t] for t in tokens}
 
 

@@ -1,0 +1,92 @@
+"""Modality attribution (`einet study attribution`): which inputs the learning study's trained runs use.
+
+Each run's last checkpoint scores the test queries again with one input of every query taken from a frame at
+least 100 m away (`einet evaluate --swap`: the input's distribution kept, its information removed), the
+database unchanged: the AR@1 a swap costs is what the descriptor took from that input. An input a model does
+not read is not swapped ("-" in the table). The database descriptors come from the run's clean test pass
+(RUN/eval-test), so a swap describes only the queries; each swap's scores stay in RUN/eval-test-swap-<keys>
+and are reused while the checkpoint is the same.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...benchmark.evaluate import load_descriptors
+from ...errors import EINetError
+from ...evaluate.run import Evaluation
+from ...evaluate.swap import check_swaps
+from ...runs import Run
+from ..scores import reusable, run_scores
+from .config import NS, VERSION
+from .runs import recall
+from .workspace import LearningWorkspace
+
+# column -> the keys swapped together
+SWAPS = {
+    "LiDAR range": ("lidar_range:range",),
+    "pseudo range": ("pseudo_range",),  # the camera path's geometry (EINet's intermediate)
+    "rendered colours": ("lidar_range:rgb", "lidar_range:visible"),
+    "appearance path": ("appearance",),  # EINet+'s
+    "images": ("images",),  # every way the images reach the descriptor
+}
+
+
+def reads(model, keys: tuple[str, ...]) -> bool:
+    try:
+        check_swaps(model, keys)
+    except EINetError:
+        return False
+    return True
+
+
+def scored_run(ws: LearningWorkspace, name: str, seed: int) -> tuple[Run, int, dict]:
+    """(run, its last epoch, its clean test scores); EINetError naming the command when it is not there."""
+    run = Run(ws.run(name, seed))
+    epoch = run.latest_epoch() if run.path.is_dir() else None
+    clean = None if epoch is None else reusable(run.eval_dir("test"), ws.split, NS,
+                                                {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch)})
+    if clean is None:
+        raise EINetError(f"{run.path}: no scored checkpoint; run `einet study learning --work {ws.root} "
+                         f"--models {name} --seeds {seed}` first")
+    return run, epoch, clean
+
+
+def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1) -> dict:
+    """{"model", "seed", "clean": AR@1, "swapped": {column: AR@1}} for one trained run."""
+    run, epoch, clean = scored_run(ws, name, seed)
+    model, _ = run.load_model(epoch)
+    known = load_descriptors(run.eval_dir("test") / "descriptors.npz")
+    swapped = {}
+    for column, keys in SWAPS.items():
+        if reads(model, keys):
+            ev = Evaluation("test", ns=NS, swap=keys, figure=False, workers=workers)
+            out = run.eval_dir("test-swap-" + "+".join(keys).replace(":", "_"))
+            swapped[column] = recall(run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, out, known), 1)
+    return {"model": name, "seed": seed, "clean": recall(clean, 1), "swapped": swapped}
+
+
+def attribution(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1) -> dict:
+    """The payload: every run's row, and per model the mean and spread over seeds of each column."""
+    runs = [attribute_run(ws, m, s, workers) for m in models for s in seeds]
+    summary = {}
+    for m in models:
+        mine = [r for r in runs if r["model"] == m]
+        columns = {"clean": [r["clean"] for r in mine],
+                   **{c: [r["swapped"][c] for r in mine] for c in SWAPS if c in mine[0]["swapped"]}}
+        summary[m] = {c: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
+                      for c, v in columns.items()}
+    return {"seeds": list(seeds), "swaps": {c: list(k) for c, k in SWAPS.items()}, "runs": runs, "summary": summary}
+
+
+def markdown(payload: dict) -> str:
+    """Test AR@1 clean and with each input swapped: mean [min, max] over the seeds."""
+    columns = ["clean", *payload["swaps"]]
+    lines = [f"Modality attribution: test AR@1 (%) with one input of every query swapped for a frame's at least "
+             f"100 m away, mean [min, max] over seeds {payload['seeds']}; - where the model does not read it", "",
+             "| model | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 1)]
+    for model, cells in payload["summary"].items():
+        lines.append(f"| {model} | " + " | ".join(
+            f"{cells[c]['mean']:.1f} [{cells[c]['min']:.1f}, {cells[c]['max']:.1f}]" if c in cells else "-"
+            for c in columns) + " |")
+    return "\n".join(lines) + "\n"
