@@ -50,9 +50,9 @@ def test_the_appearance_path_is_invariant_to_a_half_turn_of_the_ring():
     plus = build("einet_plus").eval()
     batch = example_batch(plus, 2)
     turned = batch["images"].roll(3, dims=1)
-    scale = plus.cfg.appearance_scale
+    scale = plus.cfg.appearance_level
     with torch.no_grad():
-        features = [plus.camera(images)["scales"][scale] for images in (batch["images"], turned)]
+        features = [plus.camera(images)["levels"][scale] for images in (batch["images"], turned)]
         a, b = (plus.appearance_path(f) for f in features)
     assert torch.allclose(a, b, atol=1e-5) and torch.allclose(a.norm(dim=1), torch.ones(2))
 
@@ -64,7 +64,30 @@ def test_swap_names_the_path_for_einet_plus_only():
 
 
 def test_a_bad_appearance_setting_is_refused_by_name():
-    with pytest.raises(EINetError, match="'appearance_scale' must be 0"):
-        build("einet_plus", appearance_scale=5)
+    with pytest.raises(EINetError, match="'appearance_level' must be 0"):
+        build("einet_plus", appearance_level=5)
     with pytest.raises(EINetError, match="'appearance_grid'"):
         build("einet_plus", appearance_grid=(0, 8))
+
+
+def test_the_colour_options_scale_the_seen_colours_and_cancel_exposure():
+    """rgb_gain scales R, G, B where a point was rendered; rgb_relative makes a brighter exposure of the same
+    colours read the same; the range, visibility and empty pixels (-1) are untouched."""
+    from einet.models.einet.model import coloured
+
+    plain = build("einet").cfg
+    lidar = example_batch(build("einet").eval(), 2)["lidar_range"]
+    lidar[:, 4] = (lidar[:, 4] > 0.3).float()  # seen by a camera or not
+    lidar[:, 1:4] *= lidar[:, 4:5]  # unseen points have no colour
+    lidar[:, :, :, :100] = -1  # no point in the first 100 columns
+    assert coloured(lidar, plain) is lidar
+    gained = coloured(lidar, build("einet", rgb_gain=80.0).cfg)
+    empty = (lidar[:, 4:5] < 0).expand(-1, 3, -1, -1)
+    assert torch.equal(gained[:, [0, 4]], lidar[:, [0, 4]]) and torch.equal(gained[:, 1:4][empty], lidar[:, 1:4][empty])
+    assert torch.allclose(gained[:, 1:4][~empty], 80 * lidar[:, 1:4][~empty])
+    relative = build("einet", rgb_relative=True).cfg
+    brighter = lidar.clone()
+    brighter[:, 1:4] = torch.where(empty, lidar[:, 1:4], 1.5 * lidar[:, 1:4])
+    assert torch.allclose(coloured(lidar, relative), coloured(brighter, relative), atol=1e-5)
+    with pytest.raises(EINetError, match="'rgb_gain' must be a positive number"):
+        build("einet", rgb_gain=0.0)

@@ -41,6 +41,10 @@ VARIANTS = {
     "einet_long_warmup": ("einet", {}, {**OT_STEPS, "warmup_steps": 400}),
     # The OT module's 1x1 convolutions with biases, as this project had them before it matched OverlapTransformer.
     **{f"{m}_bias": (m, {"ot_bias": True}, {}) for m in ("ot", "einet", "einet_rl", "einet_rc")},
+    # The rendered colours at the range's spread (x80), and relative to the frame's mean colour (x20: a spread
+    # near the range's): do they count then?
+    "einet_rgb80": ("einet", {"rgb_gain": 80.0}, {}),
+    "einet_rgbrel": ("einet", {"rgb_gain": 20.0, "rgb_relative": True}, {}),
     # Twice OT's schedule: where each curve levels off.
     **{f"{m}_xlong": (m, {}, {**OT_STEPS, "epochs": 2 * OT_STEPS["epochs"]}) for m in ("ot", "lcpr", "einet")},
 }

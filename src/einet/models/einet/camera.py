@@ -98,4 +98,4 @@ class CameraBranch(nn.Module):
         features = self.encode(images)
         deepest = features[-1]
         return {"depth": self.decode(features, v), "encoder_features": deepest.reshape(b, v, *deepest.shape[1:]),
-                "scales": features}  # the five encoder outputs of the B*V views (EINet+'s appearance path)
+                "levels": features}  # the five encoder outputs of the B*V views (EINet+'s appearance path)

@@ -39,10 +39,15 @@ class EINetConfig:
     clusters: int = 64
     descriptor_dim: int = 256
     appearance: bool = True  # False: EINet-rC, the LiDAR branch reads the range only
+    # The rendered R, G, B as the OT module reads them (docs/learning.md measures both): x rgb_gain (they lie
+    # in 0..1 with a spread near 0.13, the range in metres with one near 11); relative: each channel over
+    # the frame's mean of it on the points a camera saw, minus 1 (exposure and a colour cast cancel).
+    rgb_gain: float = 1.0
+    rgb_relative: bool = False
     depth_supervision: bool = True  # False: EINet-rL (lambda_d = 0)
     # EINet+ (einet_plus, our addition): a learned appearance path from one encoder scale into the descriptor.
     appearance_path: bool = False
-    appearance_scale: int = 1  # the encoder output it reads: 0 the stem, 1..4 layer1..layer4
+    appearance_level: int = 1  # the encoder output it reads: 0 the stem, 1..4 layer1..layer4
     appearance_grid: tuple[int, int] = (4, 8)  # cells per view (rows, columns), as the colour layout's
     loss_weights: dict = field(default_factory=lambda: {"depth": 0.01, "triplet": 1.0, "reprojection": 0.01})
     depth_reduction: str = "mean"  # L_d over its points: "mean" (the weights' scale) or "sum" (as printed)
@@ -64,9 +69,11 @@ class EINetConfig:
         if len(self.pseudo_fov_deg) != 2 or not self.pseudo_fov_deg[0] > self.pseudo_fov_deg[1]:
             raise EINetError(f"EINet config: 'pseudo_fov_deg' must be (up, down) with up > down, got "
                              f"{self.pseudo_fov_deg!r}")
-        if self.appearance_scale not in range(5):
-            raise EINetError(f"EINet config: 'appearance_scale' must be 0 (the stem) to 4 (layer4), got "
-                             f"{self.appearance_scale!r}")
+        if not (isinstance(self.rgb_gain, int | float) and self.rgb_gain > 0):
+            raise EINetError(f"EINet config: 'rgb_gain' must be a positive number, got {self.rgb_gain!r}")
+        if self.appearance_level not in range(5):
+            raise EINetError(f"EINet config: 'appearance_level' must be 0 (the stem) to 4 (layer4), got "
+                             f"{self.appearance_level!r}")
         if len(self.appearance_grid) != 2 or min(self.appearance_grid) < 1:
             raise EINetError(f"EINet config: 'appearance_grid' must be two positive cell counts, got "
                              f"{self.appearance_grid!r}")

@@ -32,6 +32,18 @@ from .posenet import PoseNet
 from .pseudo_depth import PseudoDepthProjection
 
 
+def coloured(lidar: torch.Tensor, cfg: EINetConfig) -> torch.Tensor:
+    """(B, 5, H, W) range, R, G, B, visible -> the same with R, G, B as the config has them read (empty
+    pixels keep their -1)."""
+    if cfg.rgb_gain == 1 and not cfg.rgb_relative:
+        return lidar
+    rgb, seen, empty = lidar[:, 1:4], lidar[:, 4:5] > 0, lidar[:, 4:5] < 0
+    if cfg.rgb_relative:
+        mean = (rgb * seen).sum((2, 3), keepdim=True) / seen.sum((2, 3), keepdim=True).clamp(min=1)
+        rgb = torch.where(seen, rgb / mean.clamp(min=1e-3) - 1, rgb)
+    return torch.cat([lidar[:, :1], torch.where(empty, rgb, cfg.rgb_gain * rgb), lidar[:, 4:]], 1)
+
+
 class EINet(PlaceModel):
     modality = "L+C"
     pretrainable = True  # `pretrained`: an ImageNet encoder (the paper preset's default)
@@ -61,7 +73,7 @@ class EINet(PlaceModel):
         # EINet+'s appearance path, created last: without it every parameter draws the same numbers as EINet's.
         self.appearance_path, self.appearance_combine = None, None
         if cfg.appearance_path:
-            channels = self.camera.channels[cfg.appearance_scale]
+            channels = self.camera.channels[cfg.appearance_level]
             self.appearance_path = AppearancePath(channels, self.camera.views, cfg.appearance_grid,
                                                   cfg.descriptor_dim)
             self.appearance_combine = sum_of_two(cfg.descriptor_dim)
@@ -96,12 +108,12 @@ class EINet(PlaceModel):
         camera = self.camera(batch["images"])
         calib = batch["calib"]
         pseudo = self.pseudo_depth(camera["depth"], calib["intrinsics"], calib["cam_to_lidar"])
-        lidar = batch["lidar_range"] if self.cfg.appearance else batch["lidar_range"][:, :1]
+        lidar = coloured(batch["lidar_range"], self.cfg) if self.cfg.appearance else batch["lidar_range"][:, :1]
         tokens_c = self.ot_camera(pool_columns(pseudo, self.cfg.column_pool))
         tokens_l = self.ot_lidar(pool_columns(lidar, self.cfg.column_pool))
         descriptor = self.fusion(tokens_c, tokens_l)
         if self.appearance_path is not None:
-            appearance = self.appearance_path(camera["scales"][self.cfg.appearance_scale])
+            appearance = self.appearance_path(camera["levels"][self.cfg.appearance_level])
             descriptor = nn.functional.normalize(self.appearance_combine(torch.cat([descriptor, appearance], 1)),
                                                  dim=-1)
         return {"descriptor": descriptor, "depth": camera["depth"], "pseudo_range": pseudo,
