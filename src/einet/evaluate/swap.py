@@ -33,7 +33,7 @@ def parse_swaps(text: str) -> tuple[str, ...]:
 
 def check_swaps(model, keys: tuple[str, ...]) -> None:
     """Refuse a key the model does not read, naming what it reads."""
-    readable = list(model.required_inputs) + list(getattr(model, "intermediates", {}))
+    readable = list(model.required_inputs) + list(model.intermediates)
     if "lidar_range" in model.required_inputs:
         readable += [f"lidar_range:{c}" for c in CHANNELS if model.lidar_channels == 5 or c == "range"]
     unknown = [k for k in keys if k not in readable]
@@ -114,6 +114,6 @@ class IntermediateSwap(nn.Module):
 def swapped(model, source: FrameSource, keys: tuple[str, ...], partners: dict[str, str]):
     """(the model to describe the queries with, their source) for the swaps `keys`."""
     check_swaps(model, keys)
-    names = tuple(k for k in keys if k in getattr(model, "intermediates", {}))
+    names = tuple(k for k in keys if k in model.intermediates)
     frames = SwappedFrames(source, keys, partners, names)
     return (IntermediateSwap(model, names) if names else model), frames

@@ -21,7 +21,9 @@
 - `recipe`: how its authors trained it (recipe.py), the default of `einet train`;
 - `warmup`: what its warm-up stage trains, "" where it has none; `einet train --warmup-steps N` takes N steps
   of `warmup_loss(batch)` (one training frame with `warmup_inputs` a step, an optimiser of its own over
-  `warmup_parameters()`) before the first epoch.
+  `warmup_parameters()`) before the first epoch;
+- `intermediates`: name -> submodule of the inner results `einet evaluate --swap NAME` may replace by a far
+  frame's (EINet's `pseudo_range`, EINet+'s `appearance`), {} for most.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class PlaceModel(nn.Module):
     lidar_channels: int = 5  # channels of `lidar_range` forward reads: 5 (range, R, G, B, visible) or 1 (range)
     warmup: str = ""
     warmup_inputs: tuple[str, ...] = ()
+    intermediates: dict[str, str] = {}  # swappable inner results: name -> submodule (evaluate/swap.py)
 
     def __init__(self):
         super().__init__()

@@ -9,6 +9,10 @@ The warm-up stage (`einet train --warmup-steps N`, our addition, not the paper's
 learns depth from the LiDAR (L_d), one frame a step, before the joint training, so that the pseudo range
 image shows the scene from the first joint step. On the learning study's short CPU schedule it makes
 place recognition worse (docs/learning.md). EINet-rL (no L_d) has no warm-up stage.
+
+EINet+ (`appearance_path=True`, our addition) adds a learned appearance descriptor from the camera encoder
+(appearance.py), combined with the range descriptor by a projection; `rgb_gain` and `rgb_relative` change how
+the LiDAR branch reads the rendered colours (both off by default, as the paper).
 """
 
 from __future__ import annotations
