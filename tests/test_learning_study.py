@@ -154,8 +154,11 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert list(swaps["runs"][0]["swapped"]) == ["LiDAR range"]  # the one input OT reads
     assert (ws.run("ot", 0) / "eval-test-swap-lidar_range_range" / "results.json").is_file()
     stamps = {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")}
-    assert attribution(ws, ("ot",), (0,), workers=0) == swaps
-    assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps
+    from einet.cli import main
+
+    assert main(["study", "attribution", "--work", str(ws.root), "--models", "ot", "--seeds", "0"]) == 0
+    assert json.loads((ws.root / "report" / "attribution.json").read_text()) == swaps  # the default --out: WORK/report
+    assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps  # reused, not scored again
 
 
 def test_attribution_swaps_what_each_model_reads_and_tabulates_the_seeds(tmp_path, capsys):

@@ -30,7 +30,7 @@ def register(sub) -> None:
                                     "on the test queries beside the training-free floor. Writes "
                                     "OUT/learning[-TAG].{json,md,png}. Stopped and started again, it continues.")
     _work_arg(s)
-    s.add_argument("--out", type=Path, default=Path(WORK) / "report", help="report folder (default: WORK/report)")
+    s.add_argument("--out", type=Path, default=None, help="report folder (default: WORK/report)")
     s.add_argument("--seeds", type=comma_list(int), default=(0, 1, 2), metavar="A,B,...",
                    help="seeds (comma-separated; default: 0,1,2)")
     s.add_argument("--models", type=comma_list(), default=tuple(SCHEDULES), metavar="A,B,...",
@@ -75,7 +75,7 @@ def register(sub) -> None:
                    help=f"rows (comma-separated; default: {','.join(SCHEDULES)})")
     a.add_argument("--seeds", type=comma_list(int), default=(0, 1, 2), metavar="A,B,...",
                    help="seeds (comma-separated; default: 0,1,2)")
-    a.add_argument("--out", type=Path, default=Path(WORK) / "report", help="report folder (default: WORK/report)")
+    a.add_argument("--out", type=Path, default=None, help="report folder (default: WORK/report)")
     add_workers_arg(a)
     a.set_defaults(func=run_attribution)
 
@@ -92,7 +92,7 @@ def run_learning(args) -> int:
     from ..experiments.learning.run import run_learning as run
 
     cfg = LearningConfig(seeds=args.seeds, models=args.models, jobs=args.jobs, workers=args.workers, tag=args.tag)
-    payload = run(args.work, args.out, cfg, progress=not args.quiet)
+    payload = run(args.work, args.out or args.work / "report", cfg, progress=not args.quiet)
     print(markdown(payload))
     print("written " + ", ".join(payload["written"]))
     return 0
@@ -159,10 +159,10 @@ def run_attribution(args) -> int:
     from ..io import write_bytes, write_json
 
     payload = attribution(LearningWorkspace(args.work), args.models, args.seeds, args.workers)
-    text = markdown(payload)
-    write_json(args.out / "attribution.json", payload)
-    write_bytes(args.out / "attribution.md", text.encode())
-    print(text + f"\nwritten {args.out / 'attribution.json'}, {args.out / 'attribution.md'}")
+    text, out = markdown(payload), args.out or args.work / "report"
+    write_json(out / "attribution.json", payload)
+    write_bytes(out / "attribution.md", text.encode())
+    print(text + f"\nwritten {out / 'attribution.json'}, {out / 'attribution.md'}")
     return 0
 
 
