@@ -42,7 +42,10 @@ def register(sub) -> None:
     add_workers_arg(s, pool=True)
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=run_learning)
+    _register_probes(cmds, SCHEDULES)
 
+
+def _register_probes(cmds, schedules: dict) -> None:
     i = cmds.add_parser("init", help="test AR@N of rows at their initialisation (what training adds)")
     _work_arg(i)
     i.add_argument("--models", type=comma_list(), default=("ot", "einet"), metavar="A,B,...",
@@ -71,8 +74,8 @@ def register(sub) -> None:
                                     "the rendered colours, EINet+'s appearance path, the images) taken from a frame "
                                     "at least 100 m away, the database unchanged. Writes OUT/attribution.{json,md}.")
     _work_arg(a)
-    a.add_argument("--models", type=comma_list(), default=tuple(SCHEDULES), metavar="A,B,...",
-                   help=f"rows (comma-separated; default: {','.join(SCHEDULES)})")
+    a.add_argument("--models", type=comma_list(), default=tuple(schedules), metavar="A,B,...",
+                   help=f"rows (comma-separated; default: {','.join(schedules)})")
     a.add_argument("--seeds", type=comma_list(int), default=(0, 1, 2), metavar="A,B,...",
                    help="seeds (comma-separated; default: 0,1,2)")
     a.add_argument("--out", type=Path, default=None, help="report folder (default: WORK/report)")
