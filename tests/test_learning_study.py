@@ -163,14 +163,14 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
 
 def test_attribution_swaps_what_each_model_reads_and_tabulates_the_seeds(tmp_path, capsys):
     from einet.cli import main
-    from einet.experiments.learning.attribution import SWAPS, markdown, reads
+    from einet.experiments.learning.attribution import SWAPS, columns, markdown
     from einet.models import create_model
 
-    readable = {name: [c for c, keys in SWAPS.items() if reads(create_model(name, preset="tiny"), keys)]
-                for name in ("ot", "lcpr", "einet", "einet_rc", "einet_plus")}
+    readable = {name: columns(create_model(name, preset="tiny")) for name in ("ot", "lcpr", "einet", "einet_rc",
+                                                                                "einet_plus")}
     assert readable == {"ot": ["LiDAR range"], "lcpr": ["LiDAR range", "images"],
-                        "einet": ["LiDAR range", "pseudo range", "rendered colours", "images"],
-                        "einet_rc": ["LiDAR range", "pseudo range", "images"],
+                        "einet": ["LiDAR range", "pseudo range", "rendered colours"],  # images: the pseudo range
+                        "einet_rc": ["LiDAR range", "pseudo range"],
                         "einet_plus": ["LiDAR range", "pseudo range", "rendered colours", "appearance path", "images"]}
     cells = {"clean": {"mean": 30.0, "min": 28.0, "max": 32.0}, "LiDAR range": {"mean": 1.0, "min": 0.5, "max": 1.5}}
     text = markdown({"seeds": [0, 1], "swaps": SWAPS, "summary": {"ot": cells}})

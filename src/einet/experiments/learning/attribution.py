@@ -40,6 +40,14 @@ def reads(model, keys: tuple[str, ...]) -> bool:
     return True
 
 
+def columns(model) -> list[str]:
+    """The SWAPS columns a model reads. EINet's images reach its descriptor only through the pseudo range, so
+    its "images" column would repeat "pseudo range" (up to the partner's calibration) and is left out."""
+    read = [c for c, keys in SWAPS.items() if reads(model, keys)]
+    one_path = "pseudo range" in read and "appearance path" not in read
+    return [c for c in read if not (one_path and c == "images")]
+
+
 def scored_run(ws: LearningWorkspace, name: str, seed: int) -> tuple[Run, int, dict]:
     """(run, its last epoch, its clean test scores); EINetError naming the command when it is not there."""
     run = Run(ws.run(name, seed))
@@ -58,11 +66,11 @@ def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1
     model, _ = run.load_model(epoch)
     known = load_descriptors(run.eval_dir("test") / "descriptors.npz")
     swapped = {}
-    for column, keys in SWAPS.items():
-        if reads(model, keys):
-            ev = Evaluation("test", ns=NS, swap=keys, figure=False, workers=workers)
-            out = run.eval_dir("test-swap-" + "+".join(keys).replace(":", "_"))
-            swapped[column] = recall(run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, out, known), 1)
+    for column in columns(model):
+        keys = SWAPS[column]
+        ev = Evaluation("test", ns=NS, swap=keys, figure=False, workers=workers)
+        out = run.eval_dir("test-swap-" + "+".join(keys).replace(":", "_"))
+        swapped[column] = recall(run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, out, known), 1)
     return {"model": name, "seed": seed, "clean": recall(clean, 1), "swapped": swapped}
 
 
