@@ -177,3 +177,18 @@ def test_attribution_swaps_what_each_model_reads_and_tabulates_the_seeds(tmp_pat
     assert "| ot | 30.0 [28.0, 32.0] | 1.0 [0.5, 1.5] | - | - | - | - |" in text
     assert main(["study", "attribution", "--work", str(tmp_path), "--models", "ot", "--seeds", "0"]) != 0
     assert "einet study learning" in capsys.readouterr().err  # the command that makes the missing run
+
+
+def test_stored_scores_are_found_whether_the_split_is_named_relative_or_absolute(tmp_path, monkeypatch):
+    from einet.experiments.scores import reusable
+
+    split = tmp_path / "work" / "split"
+    split.mkdir(parents=True)
+    out = tmp_path / "eval"
+    out.mkdir()
+    result = {"split": str(split), "epoch": 3, "locations": {"boston-seaport": {"recall_at": {"1": 30.0}}}}
+    (out / "results.json").write_text(json.dumps(result))
+    monkeypatch.chdir(tmp_path)
+    assert reusable(out, "work/split", (1,), {"epoch": 3}) == result
+    assert reusable(out, "work/split", (1,), {"epoch": 4}) is None  # other weights
+    assert reusable(out, "other/split", (1,), {"epoch": 3}) is None

@@ -29,7 +29,8 @@ def reusable(out: Path, split: Path, ns, identity: dict) -> dict | None:
     first = next(iter(old.get("locations", {}).values()), {})
     same_ns = list(first.get("recall_at", {})) == [str(n) for n in ns]
     current = all(old.get(k) == v for k, v in msgspec.json.decode(msgspec.json.encode(identity)).items())
-    return old if old.get("split") == str(split) and same_ns and current else None
+    same_split = Path(old.get("split", "")).resolve() == Path(split).resolve()  # relative or absolute alike
+    return old if same_split and same_ns and current else None
 
 
 def run_scores(run: Run, epoch: int, data: tuple, ev: Evaluation, out: Path, known: dict | None = None) -> dict:
