@@ -19,8 +19,10 @@ from .test_models import BASELINES
 # The camera models' k-means centroids already separate the tiny world's held-out places (held-out loss
 # 0.0003 to 0.018 for seeds 0-4, where the ratio below compares noise: 0.0 to 2.7): here they learn from
 # random centroids instead, at a smaller learning rate than the others (1e-3 makes their curves jagged).
+# OT without the biases in its 1x1 convolutions (OverlapTransformer's) collapses at 1e-3 (held-out loss 1.94
+# -> 2.00 for seed 0); at 1e-4, the learning study's rate, its worst ratio over 5 seeds x 2 thread counts is 0.24.
 RANDOM_START = {"netvlad", "mrnetvlad"}
-LEARNING_RATE = {"netvlad": 1e-4, "mrnetvlad": 1e-4}
+LEARNING_RATE = {"netvlad": 1e-4, "mrnetvlad": 1e-4, "ot": 1e-4}
 # LCPR's tiny preset keeps ResNet-18's widths (a few seconds a step on two cores); its CPU preset has the same
 # structure at a tenth of the cost.
 PRESET = {"lcpr": "cpu"}
