@@ -90,7 +90,7 @@ def attribution(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int
 def markdown(payload: dict) -> str:
     """Test AR@1 clean and with each input swapped: mean [min, max] over the seeds."""
     columns = ["clean", *payload["swaps"]]
-    lines = [f"Modality attribution: test AR@1 (%) with one input of every query swapped for a frame's at least "
+    lines = [f"Modality attribution: test AR@1 (%) with one input of every query taken from a frame at least "
              f"100 m away, mean [min, max] over seeds {payload['seeds']}; - where the model does not read it", "",
              "| model | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 1)]
     for model, cells in payload["summary"].items():
