@@ -12,19 +12,24 @@ from einet.models import create_model
 from einet.nuscenes import NuScenesReader
 
 
-def test_validation_after_test_describes_only_the_validation_queries(tiny_train_inputs, tmp_path, monkeypatch):
-    world, split, cache = tiny_train_inputs
-    loader = CachedFrames(NuScenesReader(world, "v1.0-trainval"), cache)
-    torch.manual_seed(0)
-    model = create_model("ot", preset="tiny")
-    described = []
-    real_describe = run_module.describe
+def count_described(monkeypatch) -> list[str]:
+    """The tokens evaluate_model describes from now on (a list that grows as it does)."""
+    described, real_describe = [], run_module.describe
 
     def counting_describe(model, loader, tokens, *args, **kwargs):
         described.extend(tokens)
         return real_describe(model, loader, tokens, *args, **kwargs)
 
     monkeypatch.setattr(run_module, "describe", counting_describe)
+    return described
+
+
+def test_validation_after_test_describes_only_the_validation_queries(tiny_train_inputs, tmp_path, monkeypatch):
+    world, split, cache = tiny_train_inputs
+    loader = CachedFrames(NuScenesReader(world, "v1.0-trainval"), cache)
+    torch.manual_seed(0)
+    model = create_model("ot", preset="tiny")
+    described = count_described(monkeypatch)
     evaluate_model(model, "ot", loader, split, tmp_path / "test", Evaluation("test", figure=False))
     known = load_descriptors(tmp_path / "test" / "descriptors.npz")
     described.clear()
@@ -49,14 +54,7 @@ def test_a_swap_after_the_clean_pass_describes_only_the_queries(tiny_train_input
     model = create_model("ot", preset="tiny")
     evaluate_model(model, "ot", loader, split, tmp_path / "test", Evaluation("test", figure=False))
     known = load_descriptors(tmp_path / "test" / "descriptors.npz")
-    described = []
-    real_describe = run_module.describe
-
-    def counting_describe(model, loader, tokens, *args, **kwargs):
-        described.extend(tokens)
-        return real_describe(model, loader, tokens, *args, **kwargs)
-
-    monkeypatch.setattr(run_module, "describe", counting_describe)
+    described = count_described(monkeypatch)
     ev = Evaluation("test", figure=False, swap=("lidar_range:range",))
     reused = evaluate_model(model, "ot", loader, split, tmp_path / "swap", ev, known=known)
     test = load_set(split, "boston-seaport", "test").tokens
