@@ -179,6 +179,25 @@ def test_attribution_swaps_what_each_model_reads_and_tabulates_the_seeds(tmp_pat
     assert "einet study learning" in capsys.readouterr().err  # the command that makes the missing run
 
 
+def test_attribution_reports_of_two_calls_join_model_by_model():
+    from einet.experiments.learning.attribution import joined, payload
+
+    def run(model, seed, clean, swapped):
+        return {"model": model, "seed": seed, "clean": clean, "swapped": {"LiDAR range": swapped}}
+
+    first = payload([run("ot", 0, 40.0, 1.0), run("ot", 1, 50.0, 3.0), run("lcpr", 0, 30.0, 2.0),
+                     run("lcpr", 1, 30.0, 2.0)], (0, 1))
+    second = payload([run("lcpr", 0, 20.0, 0.0), run("lcpr", 1, 24.0, 1.0), run("einet", 0, 35.0, 0.5),
+                      run("einet", 1, 33.0, 0.5)], (0, 1))
+    both = joined(first, second)
+    assert list(both["summary"]) == ["ot", "lcpr", "einet"]  # the earlier order, new models last
+    assert both["summary"]["ot"]["clean"] == {"mean": 45.0, "min": 40.0, "max": 50.0}  # kept from the first
+    assert both["summary"]["lcpr"]["clean"]["mean"] == 22.0  # the second call's rows replace the first's
+    assert len(both["runs"]) == 6
+    assert joined(None, second) == second
+    assert joined(payload(first["runs"][:1], (0,)), second) == second  # other seeds: no join
+
+
 def test_stored_scores_are_found_whether_the_split_is_named_relative_or_absolute(tmp_path, monkeypatch):
     from einet.experiments.scores import reusable
 

@@ -72,7 +72,9 @@ def _register_probes(cmds, schedules: dict) -> None:
                         description="Each trained run of the learning study (its last checkpoint) scores the test "
                                     "queries with one input of every query (the LiDAR range, EINet's pseudo range, "
                                     "the rendered colours, EINet+'s appearance path, the images) taken from a frame "
-                                    "at least 100 m away, the database unchanged. Writes OUT/attribution.{json,md}.")
+                                    "at least 100 m away, the database unchanged. Writes OUT/attribution.{json,md}; "
+                                    "rows of other models already there (same seeds) are kept, so the table grows "
+                                    "over calls.")
     _work_arg(a)
     a.add_argument("--models", type=comma_list(), default=tuple(schedules), metavar="A,B,...",
                    help=f"rows (comma-separated; default: {','.join(schedules)})")
@@ -157,12 +159,14 @@ def run_loss_scale(args) -> int:
 
 
 def run_attribution(args) -> int:
-    from ..experiments.learning.attribution import attribution, markdown
+    from ..experiments.learning.attribution import attribution, joined, markdown
     from ..experiments.learning.workspace import LearningWorkspace
     from ..io import write_bytes, write_json
 
-    payload = attribution(LearningWorkspace(args.work), args.models, args.seeds, args.workers)
-    text, out = markdown(payload), args.out or args.work / "report"
+    out = args.out or args.work / "report"
+    previous = json.loads((out / "attribution.json").read_text()) if (out / "attribution.json").is_file() else None
+    payload = joined(previous, attribution(LearningWorkspace(args.work), args.models, args.seeds, args.workers))
+    text = markdown(payload)
     write_json(out / "attribution.json", payload)
     write_bytes(out / "attribution.md", text.encode())
     print(text + f"\nwritten {out / 'attribution.json'}, {out / 'attribution.md'}")

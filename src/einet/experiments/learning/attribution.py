@@ -76,15 +76,30 @@ def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1
 
 def attribution(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1) -> dict:
     """The payload: every run's row, and per model the mean and spread over seeds of each column."""
-    runs = [attribute_run(ws, m, s, workers) for m in models for s in seeds]
+    return payload([attribute_run(ws, m, s, workers) for m in models for s in seeds], seeds)
+
+
+def payload(runs: list[dict], seeds) -> dict:
+    """The runs' rows and per model (in the runs' order) the mean and spread over its seeds of each column."""
     summary = {}
-    for m in models:
+    for m in dict.fromkeys(r["model"] for r in runs):
         mine = [r for r in runs if r["model"] == m]
         columns = {"clean": [r["clean"] for r in mine],
                    **{c: [r["swapped"][c] for r in mine] for c in SWAPS if c in mine[0]["swapped"]}}
         summary[m] = {c: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
                       for c, v in columns.items()}
     return {"seeds": list(seeds), "swaps": {c: list(k) for c, k in SWAPS.items()}, "runs": runs, "summary": summary}
+
+
+def joined(previous: dict | None, new: dict) -> dict:
+    """An earlier report (`previous`) with `new`'s rows: a table grows over calls (`--models lcpr`, later
+    `--models einet`); a model in both has `new`'s rows in its earlier place, new models come last. Reports of
+    other seeds do not join (their spreads would not compare): `new` alone then."""
+    if previous is None or previous["seeds"] != new["seeds"]:
+        return new
+    runs = [r for r in previous["runs"] if r["model"] not in new["summary"]] + new["runs"]
+    order = dict.fromkeys([*previous["summary"], *new["summary"]])
+    return payload([r for m in order for r in runs if r["model"] == m], new["seeds"])
 
 
 def markdown(payload: dict) -> str:
