@@ -142,6 +142,7 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert curves["ot"][0]["steps"] == [2, 4] and curves["ot_xlong"][0]["steps"] == [2, 4, 6]
     assert curves["ot_xlong"][0]["val_ar1"][:2] == curves["ot"][0]["val_ar1"]  # the continued row's first epochs
     assert {p.name for p in (tmp_path / "report").iterdir()} == {"learning.json", "learning.md", "learning.png"}
+    assert payload["machine"]["cpu_capability"] in {"DEFAULT", "AVX2", "AVX512", "NO AVX", "ZVECTOR", "VSX"}
     ws = LearningWorkspace(tmp_path / "work")
     stamps = {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")}
     again = run_learning(tmp_path / "work", tmp_path / "report", cfg, progress=False)

@@ -5,6 +5,7 @@ Torch-free, so that the command-line parser can print the default without import
 from __future__ import annotations
 
 import os
+import platform
 
 from .errors import EINetError
 
@@ -28,3 +29,13 @@ def pool_workers() -> int:
     """$EINET_WORKERS where set, else one process per core this process may use (at most 8): for the pools of
     `einet synth` and `einet preprocess`, whose parent only waits for them."""
     return default_workers() if "EINET_WORKERS" in os.environ else min(8, usable_cores())
+
+
+def float_environment() -> dict:
+    """What a CPU run's digits depend on besides its seed: torch's version and the instruction set its kernels
+    use (AVX2 and AVX-512 reduce in other orders, so the same command trains other weights on another CPU),
+    recorded beside a study's numbers."""
+    import torch
+
+    return {"torch": str(torch.__version__), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "processor": platform.processor() or platform.machine(), "cores": usable_cores()}

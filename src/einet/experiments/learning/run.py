@@ -9,7 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ...machine import usable_cores
+from ...machine import float_environment, usable_cores
 from .config import CACHE_SIZE, CONTINUES, FLOOR, LearningConfig, row
 from .report import summarise, write_report
 from .runs import floor_scores, one_run, recall
@@ -74,6 +74,7 @@ def run_learning(work: str | Path, out: str | Path, cfg: LearningConfig | None =
     # Runs and scores found in WORK are reused: this invocation's minutes cover only what it did (wall clock,
     # `jobs` runs at a time); the training minutes (validation and evaluation excluded) come from the logs.
     payload.update(minutes_this_invocation=(time.perf_counter() - started) / 60, minutes_preparing=prepared / 60,
-                   train_minutes_sum=float(sum(r["train_minutes"] for r in done.values())), jobs=jobs)
+                   train_minutes_sum=float(sum(r["train_minutes"] for r in done.values())), jobs=jobs,
+                   machine=float_environment())
     payload["written"] = [str(p) for p in write_report(payload, out, cfg.name)]
     return payload
