@@ -32,9 +32,9 @@ def pool_workers() -> int:
 
 
 def float_environment() -> dict:
-    """What a CPU run's digits depend on besides its seed: torch's version and the instruction set its kernels
-    use (AVX2 and AVX-512 reduce in other orders, so the same command trains other weights on another CPU),
-    recorded beside a study's numbers."""
+    """What a CPU run's digits can depend on besides its seed and inputs: torch's version and the instruction
+    set its kernels use (AVX2 and AVX-512 kernels may reduce in other orders), recorded beside a study's
+    numbers so that two rounds' can be compared."""
     import torch
 
     return {"torch": str(torch.__version__), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
