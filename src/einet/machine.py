@@ -1,6 +1,8 @@
-"""What this machine offers: the cores a process may use, and how many of them load data by default.
+"""What this machine offers: the cores a process may use, how many of them load data by default, and what a
+run's digits may depend on.
 
-Torch-free, so that the command-line parser can print the default without importing torch."""
+Torch-free at import, so that the command-line parser can print the default without importing torch
+(`float_environment` imports it when called)."""
 
 from __future__ import annotations
 
