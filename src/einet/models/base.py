@@ -19,6 +19,7 @@
   neither the JPEGs nor the rendering for it);
 - `pretrainable`: its config's `pretrained` picks the image encoder's initialisation (ImageNet, a file, none);
 - `recipe`: how its authors trained it (recipe.py), the default of `einet train`;
+- `parameter_groups()`: the optimiser's groups, each with its learning-rate scale (one group by default);
 - `warmup`: what its warm-up stage trains, "" where it has none; `einet train --warmup-steps N` takes N steps
   of `warmup_loss(batch)` (one training frame with `warmup_inputs` a step, an optimiser of its own over
   `warmup_parameters()`) before the first epoch;
@@ -84,6 +85,11 @@ class PlaceModel(nn.Module):
     def training_loss(self, outputs: dict, batch: dict, positives: int, negatives: int,
                       generator: torch.Generator | None = None) -> dict:
         raise NotImplementedError(f"{type(self).__name__} has no training loss (a training-free descriptor)")
+
+    def parameter_groups(self) -> list[dict]:
+        """The optimiser's parameter groups, {"params", "lr_scale"} each (one group by default; EINet+'s
+        `lr_scale` gives submodules their own learning rate)."""
+        return [{"params": [p for p in self.parameters() if p.requires_grad], "lr_scale": 1.0}]
 
     def warmup_loss(self, batch: dict) -> torch.Tensor:
         raise NotImplementedError(f"{type(self).__name__} has no warm-up stage")

@@ -38,7 +38,10 @@ from .warmup import warm_up
 
 
 def make_optimizer(params: list, cfg: TrainConfig) -> torch.optim.Optimizer:
-    """The recipe's optimiser (cfg resolved)."""
+    """The recipe's optimiser (cfg resolved) over parameters, or over groups {"params", "lr_scale"} (the
+    model's `parameter_groups`: a group's learning rate is the recipe's x its scale)."""
+    if params and isinstance(params[0], dict):
+        params = [{"params": g["params"], "lr": cfg.lr * g.get("lr_scale", 1.0)} for g in params if g["params"]]
     if cfg.optimizer == "sgd":
         return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
     return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay, amsgrad=cfg.optimizer == "amsgrad")
@@ -84,7 +87,7 @@ class Trainer:
             self.miner = NegativeMiner(self.split, self.cfg.locations or split_cfg["locations"], self.negatives,
                                        self.cfg.mine_candidates, self.cfg.mine_hardest)
         self.model.to(self.dist.device)  # before the optimiser: resumed optimiser state lands on the same device
-        self.optimizer = make_optimizer([p for p in self.model.parameters() if p.requires_grad], self.cfg)
+        self.optimizer = make_optimizer(self.model.parameter_groups(), self.cfg)
         self.scheduler = torch.optim.lr_scheduler.StepLR(self.optimizer, step_size=self.cfg.lr_step,
                                                          gamma=self.cfg.lr_gamma)
         self.steps = self.cfg.steps_per_epoch or len(self.tuples)

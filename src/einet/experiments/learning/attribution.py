@@ -5,18 +5,21 @@ least 100 m away (`einet evaluate --swap`: the input's distribution kept, its in
 database unchanged: the AR@1 a swap costs is what the descriptor took from that input. An input a model does
 not read is not swapped ("-" in the table). The database descriptors come from the run's clean test pass
 (RUN/eval-test), so a swap describes only the queries; each swap's scores stay in RUN/eval-test-swap-<keys>
-and are reused while the checkpoint is the same.
+and are reused while the checkpoint is the same. A model of several branch descriptors (EINet+'s, joined
+late) also scores each branch's descriptor alone, database and queries (RUN/eval-test-branch-<branch>).
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
 from ...benchmark.evaluate import load_descriptors
 from ...errors import EINetError
-from ...evaluate.run import Evaluation
+from ...evaluate.run import Evaluation, evaluate_model
 from ...evaluate.swap import check_swaps
-from ...runs import Run
+from ...runs import Run, RunData
 from ..scores import reusable, run_scores
 from .config import NS, VERSION
 from .runs import recall
@@ -71,7 +74,32 @@ def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1
         ev = Evaluation("test", ns=NS, swap=keys, figure=False, workers=workers)
         out = run.eval_dir("test-swap-" + "+".join(keys).replace(":", "_"))
         swapped[column] = recall(run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, out, known), 1)
-    return {"model": name, "seed": seed, "clean": recall(clean, 1), "swapped": swapped}
+    return {"model": name, "seed": seed, "clean": recall(clean, 1), "swapped": swapped,
+            "branches": {b: branch_alone(ws, run, epoch, b) for b in branches(model)}}
+
+
+def branches(model) -> tuple[str, ...]:
+    """The branch descriptors a model joins, where there are several (EINet+'s); () otherwise."""
+    found = getattr(getattr(model, "cfg", None), "branches", ())
+    return tuple(found) if len(found) > 1 else ()
+
+
+def branch_alone(ws: LearningWorkspace, run: Run, epoch: int, branch: str) -> float:
+    """Test AR@1 of one branch's descriptor of the checkpoint alone (its database described again)."""
+    identity = {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch), "output_branch": branch}
+    out = run.eval_dir(f"test-branch-{branch}")
+    result = reusable(out, ws.split, NS, identity)
+    if result is None:
+        model, _ = run.load_model(epoch)
+        model.cfg = replace(model.cfg, output_branch=branch)
+        result = evaluate_model(model, f"{run.info()['model']} ({branch} alone)", source(ws, run),
+                                ws.split, out, Evaluation("test", ns=NS, figure=False), info=identity)
+    return recall(result, 1)
+
+
+def source(ws: LearningWorkspace, run: Run):
+    """The frames of the cache the run was trained from."""
+    return RunData(ws.world, VERSION, ws.split, run.info()["cache"]).frames()
 
 
 def attribution(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1) -> dict:
@@ -85,7 +113,8 @@ def payload(runs: list[dict], seeds) -> dict:
     for m in dict.fromkeys(r["model"] for r in runs):
         mine = [r for r in runs if r["model"] == m]
         columns = {"clean": [r["clean"] for r in mine],
-                   **{c: [r["swapped"][c] for r in mine] for c in SWAPS if c in mine[0]["swapped"]}}
+                   **{c: [r["swapped"][c] for r in mine] for c in SWAPS if c in mine[0]["swapped"]},
+                   **{f"{b} alone": [r["branches"][b] for r in mine] for b in mine[0].get("branches", {})}}
         summary[m] = {c: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
                       for c, v in columns.items()}
     return {"seeds": list(seeds), "swaps": {c: list(k) for c, k in SWAPS.items()}, "runs": runs, "summary": summary}
@@ -104,9 +133,12 @@ def joined(previous: dict | None, new: dict) -> dict:
 
 def markdown(payload: dict) -> str:
     """Test AR@1 clean and with each input swapped: mean [min, max] over the seeds."""
-    columns = ["clean", *payload["swaps"]]
+    alone = [c for c in dict.fromkeys(c for cells in payload["summary"].values() for c in cells)
+             if c.endswith(" alone")]
+    columns = ["clean", *payload["swaps"], *alone]
     lines = [f"Modality attribution: test AR@1 (%) with one input of every query taken from a frame at least "
-             f"100 m away, mean [min, max] over seeds {payload['seeds']}; - where the model does not read it", "",
+             f"100 m away, mean [min, max] over seeds {payload['seeds']}; - where the model does not read it; 'B alone': "
+             f"the branch descriptor B of a late-fused model scored by itself", "",
              "| model | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 1)]
     for model, cells in payload["summary"].items():
         lines.append(f"| {model} | " + " | ".join(

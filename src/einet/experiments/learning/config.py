@@ -27,8 +27,13 @@ SCHEDULES = {
     "einet_rl": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
     "einet_rc": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
     "einet_plus": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),  # EINet's schedule
+    # The rest of the paper's Table I on the fusion models' steps (their tiny presets cost 120-210 ms a step,
+    # EINet's cpu one 170: equal steps are near equal minutes); images are resized from the study's cache.
+    **{m: dict(preset="tiny", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2)
+       for m in ("netvlad", "mrnetvlad", "cvtnet", "adafusion")},
 }
 OT_STEPS = {k: SCHEDULES["ot"][k] for k in ("epochs", "steps_per_epoch")}
+POLAR_LOSSES = {"range": 0.5, "appearance": 0.5, "polar": 0.5}
 # name -> (model, config overrides, schedule changes).
 VARIANTS = {
     "einet_264": ("einet", {"column_pool": 4}, {}),  # the range-image columns as OT's tiny preset reads them
@@ -49,6 +54,18 @@ VARIANTS = {
     "einet_rgbrel": ("einet", {"rgb_gain": 20.0, "rgb_relative": True}, {}),
     # Twice OT's schedule: where each curve levels off.
     **{f"{m}_xlong": (m, {}, {**OT_STEPS, "epochs": 2 * OT_STEPS["epochs"]}) for m in ("ot", "lcpr", "einet")},
+    # EINet+'s fusion levers (models/einet/late_fusion.py): late fusion with a triplet loss per branch (MinkLoc++,
+    # MSSPlace), then the polar height branch, a brightness gate, dropping the dominant (appearance) branch,
+    # and the camera at a tenth of the learning rate (MinkLoc++'s image branch).
+    **{f"plus_{name}": ("einet_plus", {"fusion": "concat", **changes}, {}) for name, changes in {
+        "concat": {"branch_loss_weights": {"range": 0.5, "appearance": 0.5}},
+        "polar": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES},
+        "polar_gate": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "fusion_gate": True},
+        "polar_drop": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES,
+                       "branch_dropout": {"appearance": 0.3}},
+        "polar_lr": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES,
+                     "lr_scale": {"camera": 0.1, "appearance_path": 0.1}},
+    }.items()},
 }
 # A row whose schedule starts as another's continues from that row's last checkpoint instead of training the
 # shared epochs again: the epochs' tuple orders and the checkpoints' RNG states make it the same training.

@@ -49,6 +49,17 @@ class EINetConfig:
     appearance_path: bool = False
     appearance_level: int = 1  # the encoder output it reads: 0 the stem, 1..4 layer1..layer4
     appearance_grid: tuple[int, int] = (4, 8)  # cells per view (rows, columns), as the colour layout's
+    # EINet+'s fusion levers (late_fusion.py; branches: range, appearance, polar). All off by default.
+    polar_branch: bool = False  # the polar height branch (bev.py)
+    polar_grid: tuple[int, int] = (20, 60)  # (rings, sectors), as the training-free scan context's
+    polar_harmonics: int = 6
+    polar_channels: int = 16
+    fusion: str = "project"  # "project": a projection of the branches' concatenation; "concat": late fusion
+    fusion_gate: bool = False  # concat only: a weight per branch and frame from the images' brightness
+    branch_loss_weights: dict = field(default_factory=dict)  # branch -> weight of its own triplet loss
+    branch_dropout: dict = field(default_factory=dict)  # branch -> probability it is zeroed for a step
+    lr_scale: dict = field(default_factory=dict)  # submodule (camera, appearance_path, ...) -> x learning rate
+    output_branch: str = ""  # "": the fused descriptor; a branch's name: that branch's alone (evaluation)
     loss_weights: dict = field(default_factory=lambda: {"depth": 0.01, "triplet": 1.0, "reprojection": 0.01})
     depth_reduction: str = "mean"  # L_d over its points: "mean" (the weights' scale) or "sum" (as printed)
     reprojection_reduction: str = "mean"  # L_r over its pixels, likewise
@@ -77,8 +88,43 @@ class EINetConfig:
         if len(self.appearance_grid) != 2 or min(self.appearance_grid) < 1:
             raise EINetError(f"EINet config: 'appearance_grid' must be two positive cell counts, got "
                              f"{self.appearance_grid!r}")
+        self._check_fusion()
         if self.negative_reduction not in ("sum", "max"):
             raise EINetError(f"EINet config: 'negative_reduction' must be sum or max, got {self.negative_reduction!r}")
+
+
+    @property
+    def branches(self) -> tuple[str, ...]:
+        """The branch descriptors this config makes, in the order they are joined."""
+        return ("range", *(["appearance"] if self.appearance_path else []), *(["polar"] if self.polar_branch else []))
+
+    def _check_fusion(self) -> None:
+        if self.fusion not in ("project", "concat"):
+            raise EINetError(f"EINet config: 'fusion' must be project or concat, got {self.fusion!r}")
+        if self.fusion == "project" and (self.polar_branch or self.fusion_gate):
+            raise EINetError("EINet config: 'polar_branch' and 'fusion_gate' need fusion='concat' (the projection "
+                             "joins the range and appearance descriptors only)")
+        if len(self.polar_grid) != 2 or min(self.polar_grid) < 1 or self.polar_harmonics < 1 or \
+                self.polar_harmonics > self.polar_grid[1] // 2 + 1:
+            raise EINetError(f"EINet config: 'polar_grid' must be two positive counts and 'polar_harmonics' at most "
+                             f"sectors // 2 + 1, got {self.polar_grid!r}, {self.polar_harmonics!r}")
+        for name in ("branch_loss_weights", "branch_dropout"):
+            values = getattr(self, name)
+            unknown = sorted(set(values) - set(self.branches))
+            if unknown:
+                raise EINetError(f"EINet config: {name!r} names {unknown}; this config's branches are "
+                                 f"{', '.join(self.branches)}")
+            bad = [f"{k}={v!r}" for k, v in values.items() if not (isinstance(v, int | float) and 0 <= v)]
+            if bad:
+                raise EINetError(f"EINet config: {name!r} values must be numbers >= 0, got {', '.join(bad)}")
+        if sum(self.branch_dropout.values()) > 1:
+            raise EINetError(f"EINet config: 'branch_dropout' probabilities sum to more than 1: {self.branch_dropout}")
+        bad = [f"{k}={v!r}" for k, v in self.lr_scale.items() if not (isinstance(v, int | float) and v > 0)]
+        if bad:
+            raise EINetError(f"EINet config: 'lr_scale' factors must be positive numbers, got {', '.join(bad)}")
+        if self.output_branch and self.output_branch not in self.branches:
+            raise EINetError(f"EINet config: 'output_branch' must be one of {', '.join(self.branches)} (or empty), "
+                             f"got {self.output_branch!r}")
 
 
 PRESETS = {

@@ -1,4 +1,5 @@
-"""EINet's training objective on one tuple batch: 0.01 L_d + 1 L_t + 0.01 L_r (weights configurable).
+"""EINet's training objective on one tuple batch: 0.01 L_d + 1 L_t + 0.01 L_r (weights configurable), plus
+EINet+'s optional triplet loss on each branch's own descriptor (`branch_loss_weights`).
 
 The batch holds the frames of T tuples in order [query, positives..., negatives...] per tuple (the paper's
 "batch size 7" is one tuple of 1 + 2 + 4). Besides the model inputs it needs `sparse_depth` (B, 6, H, W; 0 =
@@ -18,6 +19,10 @@ def einet_loss(model, outputs: dict, batch: dict, positives: int, negatives: int
     size = 1 + positives + negatives
     query, pos, neg = split_tuples(outputs["descriptor"], positives, negatives)
     losses = {"triplet": lazy_triplet_loss(query, pos, neg, cfg.margin, cfg.negative_reduction)}
+    # EINet+'s per-branch losses (late_fusion.py): each named branch must place the tuple on its own too.
+    for branch in cfg.branch_loss_weights:
+        q, p, n = split_tuples(outputs["branches"][branch], positives, negatives)
+        losses[f"triplet_{branch}"] = lazy_triplet_loss(q, p, n, cfg.margin, cfg.negative_reduction)
     if cfg.depth_supervision:
         losses["depth"] = depth_loss(outputs["depth"], batch["sparse_depth"], cfg.depth_reduction)
     # PoseNet: the query against one randomly chosen positive of its tuple.
@@ -31,6 +36,6 @@ def einet_loss(model, outputs: dict, batch: dict, positives: int, negatives: int
     ranges = batch["lidar_range"][:, 0]
     losses["reprojection"] = reprojection_loss(ranges[query_idx], ranges[pos_idx], motion,
                                                reduction=cfg.reprojection_reduction)
-    weights = cfg.loss_weights
+    weights = {**cfg.loss_weights, **{f"triplet_{b}": w for b, w in cfg.branch_loss_weights.items()}}
     losses["total"] = sum(weights[name] * value for name, value in losses.items())
     return losses

@@ -22,15 +22,18 @@ from dataclasses import replace
 import torch
 from torch import nn
 
-from ...geometry import RangeImageSpec
+from ...errors import EINetError
+from ...geometry import LIDAR_RANGE_SPEC, RangeImageSpec
 from ...spec import InputSpec
 from ..base import PlaceModel
 from ..layers.overlap import OverlapModule, pool_columns
 from ..losses import depth_loss
 from .appearance import AppearancePath, sum_of_two
+from .bev import PolarHeightBranch
 from .camera import CameraBranch
 from .config import PRESETS, EINetConfig
 from .fusion import CrossModalTransformer
+from .late_fusion import BrightnessGate, concatenate, drop_one_branch
 from .loss import einet_loss
 from .posenet import PoseNet
 from .pseudo_depth import PseudoDepthProjection
@@ -80,7 +83,18 @@ class EINet(PlaceModel):
             channels = self.camera.channels[cfg.appearance_level]
             self.appearance_path = AppearancePath(channels, self.camera.views, cfg.appearance_grid,
                                                   cfg.descriptor_dim)
-            self.appearance_combine = sum_of_two(cfg.descriptor_dim)
+            self.appearance_combine = sum_of_two(cfg.descriptor_dim) if cfg.fusion == "project" else None
+        # The fusion levers' modules (late_fusion.py), after those: EINet+'s parameters draw the same numbers.
+        self.polar = None
+        if cfg.polar_branch:
+            spec = replace(LIDAR_RANGE_SPEC, height=cfg.lidar_height, width=cfg.range_width)
+            self.polar = PolarHeightBranch(spec, cfg.polar_grid, cfg.polar_harmonics, cfg.polar_channels,
+                                           cfg.descriptor_dim)
+        self.gate = BrightnessGate(self.camera.views, len(cfg.branches)) if cfg.fusion_gate else None
+        unknown = sorted(set(cfg.lr_scale) - {name for name, module in self.named_children() if module is not None})
+        if unknown:
+            raise EINetError(f"EINet config: 'lr_scale' names {unknown}; submodules: "
+                             f"{', '.join(name for name, _ in self.named_children())}")
 
     @property
     def warmup(self) -> str:
@@ -102,7 +116,18 @@ class EINet(PlaceModel):
         names = {"pseudo_range": "pseudo_depth"}
         if self.appearance_path is not None:
             names["appearance"] = "appearance_path"
+        if self.polar is not None:
+            names["polar"] = "polar"
         return names
+
+    def parameter_groups(self) -> list[dict]:
+        """The optimiser's groups: one per submodule the config's `lr_scale` names (its factor), one for the rest."""
+        scaled = {name: module for name, module in self.named_children() if name in self.cfg.lr_scale}
+        groups = [{"params": [p for p in m.parameters() if p.requires_grad], "lr_scale": self.cfg.lr_scale[n]}
+                  for n, m in scaled.items()]
+        taken = {id(p) for g in groups for p in g["params"]}
+        rest = [p for p in self.parameters() if p.requires_grad and id(p) not in taken]
+        return [{"params": rest, "lr_scale": 1.0}, *groups]
 
     @property
     def lidar_channels(self) -> int:
@@ -123,13 +148,28 @@ class EINet(PlaceModel):
         calib = batch["calib"]
         pseudo = self.pseudo_depth(camera["depth"], calib["intrinsics"], calib["cam_to_lidar"])
         tokens_c, tokens_l = self.branch_tokens(pseudo, self.lidar_input(batch))
-        descriptor = self.fusion(tokens_c, tokens_l)
+        branches = {"range": self.fusion(tokens_c, tokens_l)}
         if self.appearance_path is not None:
-            appearance = self.appearance_path(camera["levels"][self.cfg.appearance_level])
-            descriptor = nn.functional.normalize(self.appearance_combine(torch.cat([descriptor, appearance], 1)),
-                                                 dim=-1)
-        return {"descriptor": descriptor, "depth": camera["depth"], "pseudo_range": pseudo,
-                "encoder_features": camera["encoder_features"]}
+            branches["appearance"] = self.appearance_path(camera["levels"][self.cfg.appearance_level])
+        if self.polar is not None:
+            branches["polar"] = self.polar(batch["lidar_range"][:, 0])
+        return {"descriptor": self.join(branches, batch), "branches": branches, "depth": camera["depth"],
+                "pseudo_range": pseudo, "encoder_features": camera["encoder_features"]}
+
+    def join(self, branches: dict[str, torch.Tensor], batch: dict) -> torch.Tensor:
+        """The descriptor from the branch descriptors: one branch's alone (`output_branch`), the range
+        descriptor (EINet), or the fusion the config names (late_fusion.py)."""
+        cfg = self.cfg
+        if cfg.output_branch:
+            return branches[cfg.output_branch]
+        if len(branches) == 1:
+            return branches["range"]
+        if self.training and cfg.branch_dropout:
+            branches = drop_one_branch(branches, cfg.branch_dropout)
+        if cfg.fusion == "concat":
+            return concatenate(branches, self.gate(batch["images"]) if self.gate is not None else None)
+        joined = torch.cat([branches["range"], branches["appearance"]], 1)
+        return nn.functional.normalize(self.appearance_combine(joined), dim=-1)
 
     def training_loss(self, outputs: dict, batch: dict, positives: int, negatives: int,
                       generator: torch.Generator | None = None) -> dict:
