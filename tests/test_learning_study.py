@@ -220,3 +220,33 @@ def test_stored_scores_are_found_whether_the_split_is_named_relative_or_absolute
     assert reusable(out, "other/split", (1,), {"epoch": 3}) is None
     (out / "results.json").write_text(json.dumps({**result, "split_sha256": "0" * 64}))
     assert reusable(out, "work/split", (1,), {"epoch": 3}) is None  # the split was rebuilt in place since
+
+
+def test_the_self_supervised_scheme_has_runs_floor_and_report_of_its_own(tiny_world, tmp_path, monkeypatch):
+    """`--scheme self-supervised` (Fig. 3): the rows train on the self-supervised split, into runs and a floor
+    beside the supervised ones, scored at AR@1..25; the report is learning-self-supervised with the curve."""
+    import shutil
+
+    from einet.benchmark.files import load_manifest
+    from einet.experiments.learning import config
+    from einet.experiments.learning.run import run_learning
+
+    monkeypatch.setitem(config.SCHEDULES, "ot", dict(preset="tiny", epochs=2, steps_per_epoch=2, lr=1e-4, lr_step=2))
+    shutil.copytree(tiny_world, tmp_path / "work" / "world")
+    cfg = LearningConfig(seeds=(0,), models=("ot",), jobs=1, workers=0, world="tiny", scheme="self-supervised")
+    payload = run_learning(tmp_path / "work", tmp_path / "report", cfg, progress=False)
+    ws = LearningWorkspace(tmp_path / "work", "self-supervised")
+    assert load_manifest(ws.split)["config"]["scheme"] == "self-supervised"
+    assert not (tmp_path / "work" / "runs").exists() and (ws.run("ot", 0) / "run.json").is_file()
+    assert json.loads((ws.run("ot", 0) / "run.json").read_text())["split"] == str(ws.split.resolve())
+    curves = payload["recall_curves"]
+    assert curves["ns"] == list(range(1, 26)) and len(curves["rows"]["ot"][0]) == 25
+    assert all(a <= b for a, b in zip(curves["rows"]["ot"][0], curves["rows"]["ot"][0][1:]))  # AR@N grows with N
+    assert curves["rows"]["ot"][0][0] == payload["table"][0]["ar@1"][0]
+    assert (ws.floor / "scan_context_lidar-test" / "results.json").is_file()
+    assert payload["curves"] == {}  # the self-supervised split has no validation queries: no learning curve
+    assert {p.name for p in (tmp_path / "report").iterdir()} == {
+        "learning-self-supervised.json", "learning-self-supervised.md", "learning-self-supervised-recall.png"}
+    assert "Learning study (self-supervised)" in (tmp_path / "report" / "learning-self-supervised.md").read_text()
+    with pytest.raises(EINetError, match="scheme"):
+        LearningConfig(scheme="unsupervised")

@@ -16,7 +16,7 @@ def _work_arg(p) -> None:
 
 
 def register(sub) -> None:
-    from ..experiments.learning.config import SCHEDULES, VARIANTS
+    from ..experiments.learning.config import SCHEDULES, SCHEMES, VARIANTS
 
     p = sub.add_parser("study", help="the learning study and its probes (docs/learning.md)",
                        description="Research studies on the `medium` synthetic world: what the models learn, "
@@ -39,6 +39,9 @@ def register(sub) -> None:
                    help="runs trained at once, one torch thread each (-1: one per core; 0 or 1: one at a time, in this "
                         "process; default: -1)")
     s.add_argument("--tag", default="", help="name the report learning-TAG (a comparison of variants)")
+    s.add_argument("--scheme", choices=SCHEMES, default="supervised",
+                   help="train on the supervised split (Table I) or the self-supervised one (Fig. 3: runs, floor and "
+                        "report learning-self-supervised[-TAG] of their own, test AR@1..25; default: supervised)")
     add_workers_arg(s, pool=True)
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=run_learning)
@@ -97,7 +100,8 @@ def run_learning(args) -> int:
     from ..experiments.learning.report import markdown
     from ..experiments.learning.run import run_learning as run
 
-    cfg = LearningConfig(seeds=args.seeds, models=args.models, jobs=args.jobs, workers=args.workers, tag=args.tag)
+    cfg = LearningConfig(seeds=args.seeds, models=args.models, jobs=args.jobs, workers=args.workers, tag=args.tag,
+                         scheme=args.scheme)
     payload = run(args.work, args.out or args.work / "report", cfg, progress=not args.quiet)
     print(markdown(payload))
     print("written " + ", ".join(payload["written"]))
@@ -181,7 +185,7 @@ def run_attribution(args) -> int:
 
 def run_figures(args) -> int:
     from ..errors import EINetError
-    from ..experiments.learning.report import curve_figure
+    from ..experiments.learning.report import figures
     from ..io import read_json, shape_errors
 
     found = sorted([*args.results.glob("learning.json"), *args.results.glob("learning-*.json")])
@@ -189,5 +193,6 @@ def run_figures(args) -> int:
         raise EINetError(f"{args.results}: no learning.json or learning-TAG.json to draw")
     for path in found:
         with shape_errors(path, "learning-study result"):
-            print(f"written {curve_figure(read_json(path, 'learning-study result'), args.out / f'{path.stem}.png')}")
+            for drawn in figures(read_json(path, "learning-study result"), args.out, path.stem):
+                print(f"written {drawn}")
     return 0

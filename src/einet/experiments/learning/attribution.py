@@ -21,7 +21,7 @@ from ...evaluate.run import Evaluation, evaluate_model
 from ...evaluate.swap import check_swaps
 from ...runs import Run, RunData
 from ..scores import reusable, run_scores
-from .config import NS, VERSION
+from .config import VERSION
 from .runs import recall
 from .workspace import LearningWorkspace
 
@@ -55,7 +55,7 @@ def scored_run(ws: LearningWorkspace, name: str, seed: int) -> tuple[Run, int, d
     """(run, its last epoch, its clean test scores); EINetError naming the command when it is not there."""
     run = Run(ws.run(name, seed))
     epoch = run.latest_epoch() if run.path.is_dir() else None
-    clean = None if epoch is None else reusable(run.eval_dir("test"), ws.split, NS,
+    clean = None if epoch is None else reusable(run.eval_dir("test"), ws.split, ws.ns,
                                                 {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch)})
     if clean is None:
         raise EINetError(f"{run.path}: no scored checkpoint; run `einet study learning --work {ws.root} "
@@ -71,7 +71,7 @@ def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1
     swapped = {}
     for column in columns(model):
         keys = SWAPS[column]
-        ev = Evaluation("test", ns=NS, swap=keys, figure=False, workers=workers)
+        ev = Evaluation("test", ns=ws.ns, swap=keys, figure=False, workers=workers)
         out = run.eval_dir("test-swap-" + "+".join(keys).replace(":", "_"))
         swapped[column] = recall(run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, out, known), 1)
     return {"model": name, "seed": seed, "clean": recall(clean, 1), "swapped": swapped,
@@ -88,12 +88,12 @@ def branch_alone(ws: LearningWorkspace, run: Run, epoch: int, branch: str) -> fl
     """Test AR@1 of one branch's descriptor of the checkpoint alone (its database described again)."""
     identity = {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch), "output_branch": branch}
     out = run.eval_dir(f"test-branch-{branch}")
-    result = reusable(out, ws.split, NS, identity)
+    result = reusable(out, ws.split, ws.ns, identity)
     if result is None:
         model, _ = run.load_model(epoch)
         model.cfg = replace(model.cfg, output_branch=branch)
         result = evaluate_model(model, f"{run.info()['model']} ({branch} alone)", source(ws, run),
-                                ws.split, out, Evaluation("test", ns=NS, figure=False), info=identity)
+                                ws.split, out, Evaluation("test", ns=ws.ns, figure=False), info=identity)
     return recall(result, 1)
 
 

@@ -19,6 +19,13 @@ from ...spec import ImageSize
 VERSION = "v1.0-trainval"
 LOCATION = "boston-seaport"
 NS = DEFAULT_NS  # the paper's AR@1/5/10/20, defined once (einet.benchmark.metrics)
+CURVE_NS = tuple(range(1, 26))  # Fig. 3's AR@N curve (the self-supervised scheme's scores)
+SCHEMES = ("supervised", "self-supervised")
+
+
+def scored_ns(scheme: str) -> tuple[int, ...]:
+    """The N of the AR@N a scheme's scores hold: the paper's for the supervised table, 1..25 for Fig. 3."""
+    return NS if scheme == "supervised" else CURVE_NS
 # OT's steps are cheap, the fusion models' cost more; the last epoch or two run at half the learning rate.
 SCHEDULES = {
     "ot": dict(preset="tiny", epochs=4, steps_per_epoch=400, lr=1e-4, lr_step=2),
@@ -109,11 +116,14 @@ class LearningConfig:
     workers: int = -1  # processes for the world and the caches (-1: einet.machine.pool_workers())
     tag: str = ""  # the report's name: learning-TAG (a comparison of variants) instead of learning
     world: str = "medium"  # the synthetic world's preset (the tests run the study on `tiny`)
+    scheme: str = "supervised"  # the split the rows train on: supervised (Table I) or self-supervised (Fig. 3)
     rows: tuple[Row, ...] = field(init=False)
 
     def __post_init__(self):
         if not self.seeds or not self.models:
             raise EINetError("learning study: give at least one seed and one model")
+        if self.scheme not in SCHEMES:
+            raise EINetError(f"learning study: scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
         if min(self.seeds) < 0:
             raise EINetError(f"learning study: seeds are >= 0, got {self.seeds}")
         for axis in ("seeds", "models"):  # one run counted twice would pass any seed-spread target
@@ -128,4 +138,5 @@ class LearningConfig:
 
     @property
     def name(self) -> str:
-        return f"learning-{self.tag}" if self.tag else "learning"
+        name = "learning" if self.scheme == "supervised" else f"learning-{self.scheme}"
+        return f"{name}-{self.tag}" if self.tag else name

@@ -11,7 +11,7 @@ import numpy as np
 from ...io import write_bytes, write_json
 from ...nuscenes import CONDITIONS
 from ...synth import GENERATOR_VERSION
-from .config import FLOOR, LOCATION, NS, SCHEDULES, LearningConfig
+from .config import FLOOR, LOCATION, NS, SCHEDULES, LearningConfig, scored_ns
 from .runs import condition_recall, recall
 
 
@@ -31,8 +31,15 @@ def summarise(cfg: LearningConfig, done: dict, floor: dict) -> dict:
               for r in cfg.rows}
     spread, targets = check_targets(table, recall(floor["handcrafted_fusion"]["test"], 1))
     queries = floor[FLOOR[0]]["test"]["locations"][LOCATION]
-    return {"seeds": list(cfg.seeds), "schedules": {r.name: r.schedule for r in cfg.rows}, "table": table,
-            "curves": curves, "floor": {f"{n}/{q}": {str(k): recall(res, k) for k in NS}
+    curve_ns = scored_ns(cfg.scheme)
+    # Fig. 3's test AR@N against N, per row and seed (and the floor's), where the scheme scores a curve.
+    recall_curves = {} if curve_ns == NS else {
+        "ns": list(curve_ns),
+        "rows": {r.name: [[recall(done[r.name, s]["test"], n) for n in curve_ns] for s in cfg.seeds] for r in cfg.rows},
+        "floor": {name: [recall(floor[name]["test"], n) for n in curve_ns] for name in FLOOR}}
+    return {"seeds": list(cfg.seeds), "scheme": cfg.scheme, **({"recall_curves": recall_curves} if recall_curves else {}), "schedules": {r.name: r.schedule for r in cfg.rows}, "table": table,
+            "curves": curves if any(c["val_ar1"] for runs in curves.values() for c in runs) else {},
+            "floor": {f"{n}/{q}": {str(k): recall(res, k) for k in NS}
                                         for n, sets in floor.items() for q, res in sets.items()},
             "floor_by_condition": {n: {c: condition_recall(sets["test"], c) for c in CONDITIONS}
                                    for n, sets in floor.items()},
@@ -101,7 +108,8 @@ def markdown(payload: dict) -> str:
               "database frame within 9 m)" if q else f"the test queries of {LOCATION}"
     world = payload.get("world")
     made = f"; world `{world['preset']}`, generator {world['generator']}" if world else ""
-    title = f"Learning study: test AR@N (%), {over} {seeds}; {counted}{made}"
+    scheme = payload.get("scheme", "supervised")
+    title = f"Learning study ({scheme}): test AR@N (%), {over} {seeds}; {counted}{made}"
     lines = [title, "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
     lines += ["", *[f"- {name}: {value}" for name, value in payload["targets"].items()]]
@@ -132,9 +140,42 @@ def curve_figure(payload: dict, out: Path) -> Path:
     return save_figure(fig, out, dpi=100)
 
 
+def recall_figure(payload: dict, out: Path) -> Path:
+    """Fig. 3: test AR@N against N per row (mean over seeds, min-max band), the floor as grey lines."""
+    from ...io.figures import pyplot, save_figure
+
+    curves = payload["recall_curves"]
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8.5, 4.5))
+    ns = np.array(curves["ns"])
+    for model, runs in curves["rows"].items():
+        values = np.array(runs)
+        line, = ax.plot(ns, values.mean(0), marker=".", label=f"{model} (mean of {len(runs)} seeds)")
+        ax.fill_between(ns, values.min(0), values.max(0), color=line.get_color(), alpha=0.2)
+    for style, (name, values) in zip(("--", ":", "-."), curves["floor"].items()):
+        ax.plot(ns, values, color="grey", linestyle=style, label=f"{name} (training-free)")
+    ax.set_xlabel("N")
+    ax.set_ylabel("test AR@N (%)")
+    ax.set_title(f"Fig. 3: {payload.get('scheme', 'self-supervised')} scheme, medium world, {LOCATION}, strict "
+                 "protocol\n(band: min-max over seeds)", fontsize=10)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, out, dpi=100)
+
+
+def figures(payload: dict, out: Path, name: str) -> list[Path]:
+    """OUT/NAME.png (the learning curves, where the split validates) and, for a scheme scored at AR@1..25,
+    OUT/NAME-recall.png (Fig. 3)."""
+    drawn = [curve_figure(payload, Path(out) / f"{name}.png")] if payload["curves"] else []
+    if "recall_curves" in payload:
+        drawn.append(recall_figure(payload, Path(out) / f"{name}-recall.png"))
+    return drawn
+
+
 def write_report(payload: dict, out: Path, name: str) -> list[Path]:
-    """OUT/NAME.json, NAME.md and NAME.png."""
+    """OUT/NAME.json, NAME.md and the figures."""
     out = Path(out)
     write_json(out / f"{name}.json", payload)
     write_bytes(out / f"{name}.md", markdown(payload).encode())
-    return [out / f"{name}.json", out / f"{name}.md", curve_figure(payload, out / f"{name}.png")]
+    return [out / f"{name}.json", out / f"{name}.md", *figures(payload, out, name)]

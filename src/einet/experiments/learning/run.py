@@ -22,7 +22,7 @@ def _one_thread() -> None:
     torch.set_num_threads(1)
 
 
-def _run_all(root: Path, runs: list[tuple[str, int]], jobs: int, progress: bool) -> tuple[dict, dict]:
+def _run_all(ws: LearningWorkspace, runs: list[tuple[str, int]], jobs: int, progress: bool) -> tuple[dict, dict]:
     """{(row, seed): one_run's result}, {floor model: floor_scores' result}; `jobs` processes at a time, each
     with one torch thread (the small CPU presets gain little from a second one, so runs side by side finish
     sooner, and a run's numbers do not depend on the machine's core count); jobs=1 runs here, in turn."""
@@ -30,8 +30,8 @@ def _run_all(root: Path, runs: list[tuple[str, int]], jobs: int, progress: bool)
 
     # The training-free floor first: minutes, where the runs take an hour or more, and its scores (by condition
     # too) describe the world before any model is trained.
-    tasks = [(floor_scores, (LearningWorkspace(root), name), name) for name in FLOOR]
-    tasks += [(one_run, (root, name, seed, progress and jobs == 1), (name, seed)) for name, seed in runs]
+    tasks = [(floor_scores, (ws, name), name) for name in FLOOR]
+    tasks += [(one_run, (ws, name, seed, progress and jobs == 1), (name, seed)) for name, seed in runs]
     done, floor = {}, {}
 
     def keep(key, result) -> None:
@@ -85,14 +85,14 @@ def run_learning(work: str | Path, out: str | Path, cfg: LearningConfig | None =
     cfg = cfg or LearningConfig()
     started = time.perf_counter()
     sizes = {CACHE_SIZE, *(r.cache_size for r in cfg.rows)}  # the floor reads CACHE_SIZE
-    ws = prepare(work, sizes, cfg.workers, progress, cfg.world)
+    ws = prepare(work, sizes, cfg.workers, progress, cfg.world, cfg.scheme)
     prepared = time.perf_counter() - started
     jobs = usable_cores() if cfg.jobs < 0 else max(1, cfg.jobs)
     # The fusion models' CPU-preset runs take longest: start them first so the cheap ones fill the gaps. A row
     # that continues another runs after it.
     runs = sorted(((r.name, s) for r in cfg.rows for s in cfg.seeds),
                   key=lambda key: (key[0] in CONTINUES, row(key[0]).schedule["preset"] != "cpu"))
-    done, floor = _run_all(ws.root, runs, jobs, progress)
+    done, floor = _run_all(ws, runs, jobs, progress)
     payload = summarise(cfg, done, floor)
     # Runs and scores found in WORK are reused: this invocation's minutes cover only what it did (wall clock,
     # `jobs` runs at a time); the training minutes (validation and evaluation excluded) come from the logs.

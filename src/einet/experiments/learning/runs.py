@@ -6,6 +6,7 @@ import time
 from dataclasses import replace
 
 from ...benchmark.evaluate import load_descriptors
+from ...benchmark.files import load_set
 from ...errors import EINetError
 from ...evaluate.run import Evaluation
 from ...io import remove_locked
@@ -34,12 +35,12 @@ def continue_from(base: Run, dest, ws: LearningWorkspace) -> Run:
     """Start `dest` as a fork of the finished run `base`; the log's last row (that epoch is validated by
     `final_scores`, not in the loop) gets base's validation AR@N."""
     epoch = base.latest_epoch()
-    val = None if epoch is None else reusable(base.eval_dir("val"), ws.split, NS,
+    val = None if epoch is None else reusable(base.eval_dir("val"), ws.split, ws.ns,
                                               {"epoch": epoch, "weights_sha256": base.weights_sha256(epoch)})
     if val is None:
         raise EINetError(f"{dest} continues {base.path}: train and score that run first "
                          f"(--models {base.path.parent.name})")
-    return base.fork(dest, {f"val_ar@{n}": recall(val, n) for n in NS})
+    return base.fork(dest, {f"val_ar@{n}": recall(val, n) for n in NS})  # the columns training logs
 
 
 def train_row(ws: LearningWorkspace, r: Row, seed: int, progress: bool = True) -> Run:
@@ -47,6 +48,8 @@ def train_row(ws: LearningWorkspace, r: Row, seed: int, progress: bool = True) -
     validation comes from `final_scores`, which describes the database once for validation and test queries."""
     run = Run(ws.run(r.name, seed))
     cfg = TrainConfig(model=r.model, seed=seed, validate=True, recipe="paper-common", **r.schedule)
+    if ws.scheme != "supervised" and r.name in CONTINUES:
+        raise EINetError(f"learning study: {r.name} continues another row, in the supervised scheme only")
     if run.latest_epoch() is None and run.path.exists():
         remove_locked(run.path, "einet study learning")  # died before its first checkpoint (refused while trained)
     if r.name in CONTINUES and not run.path.exists():
@@ -61,23 +64,29 @@ def train_row(ws: LearningWorkspace, r: Row, seed: int, progress: bool = True) -
 
 def final_scores(run: Run, ws: LearningWorkspace) -> dict:
     """{"test", "val"} results of the run's last checkpoint (RUN/eval-test, RUN/eval-val; the validation
-    reuses the test pass's database descriptors)."""
+    reuses the test pass's database descriptors); "test" alone where the split has no validation queries
+    (the self-supervised scheme's)."""
     epoch, scores = run.latest_epoch(), {}
-    for query_set in ("test", "val"):
+    for query_set in query_sets(ws):
         known = load_descriptors(run.eval_dir("test") / "descriptors.npz") if query_set == "val" else None
-        ev = Evaluation(query_set, ns=NS, figure=False)
+        ev = Evaluation(query_set, ns=ws.ns, figure=False)
         scores[query_set] = run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, run.eval_dir(query_set), known)
     return scores
 
 
+def query_sets(ws: LearningWorkspace) -> tuple[str, ...]:
+    """The query sets scored: test, and val where the split has validation queries."""
+    return ("test", "val") if len(load_set(ws.split, LOCATION, "val")) else ("test",)
+
+
 def floor_scores(ws: LearningWorkspace, name: str) -> dict:
-    """{"test", "val"} results of a training-free descriptor (WORK/floor/NAME-<set>)."""
+    """{"test", "val"} results of a training-free descriptor (WORK/floor[-SCHEME]/NAME-<set>)."""
     source, scores = ws.data().frames(), {}
-    for query_set in ("test", "val"):
-        out = ws.root / "floor" / f"{name}-{query_set}"
-        known = load_descriptors(ws.root / "floor" / f"{name}-test" / "descriptors.npz") if query_set == "val" else None
+    for query_set in query_sets(ws):
+        out = ws.floor / f"{name}-{query_set}"
+        known = load_descriptors(ws.floor / f"{name}-test" / "descriptors.npz") if query_set == "val" else None
         scores[query_set] = model_scores(lambda: create_model(name), name, source, ws.split,
-                                         Evaluation(query_set, ns=NS, figure=False), out, known=known)
+                                         Evaluation(query_set, ns=ws.ns, figure=False), out, known=known)
     return scores
 
 
@@ -91,15 +100,18 @@ def init_scores(ws: LearningWorkspace, name: str, seed: int) -> dict:
     return {"model": name, "seed": seed, **{f"ar@{n}": recall(result, n) for n in NS}}
 
 
-def one_run(root, name: str, seed: int, progress: bool = True) -> dict:
-    """Train and score one (row, seed): its curve, its test result, its minutes."""
+def one_run(ws: LearningWorkspace, name: str, seed: int, progress: bool = True) -> dict:
+    """Train and score one (row, seed) on the workspace's scheme: its curve, its test result, its minutes."""
     started = time.perf_counter()
-    ws, r = LearningWorkspace(root), row(name)
+    r = row(name)
     run = train_row(ws, r, seed, progress)
     scores = final_scores(run, ws)
     log = run.log()
     steps = r.schedule["steps_per_epoch"]
     return {"model": name, "seed": seed, "steps": [int(e["epoch"]) * steps for e in log],
-            "val_ar1": [float(e["val_ar@1"]) for e in log[:-1]] + [recall(scores["val"], 1)], "test": scores["test"],
+            # The validation curve: every epoch's but the last from the log, the last from final_scores (none in a
+            # split without validation queries).
+            "val_ar1": [float(e["val_ar@1"]) for e in log[:-1]] + [recall(scores["val"], 1)] if "val" in scores else [],
+            "test": scores["test"],
             "train_minutes": sum(float(e["seconds"]) for e in log) / 60,
             "minutes_this_invocation": (time.perf_counter() - started) / 60}

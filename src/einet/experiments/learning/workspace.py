@@ -3,9 +3,12 @@ resolution, the runs and the scores, each made once and reused.
 
     WORK/world                       the medium synthetic world (48 logs over 240 days, traffic)
     WORK/split                       NUSC-PR supervised, strict protocol, boston-seaport
+    WORK/split-self-supervised       the same queries' self-supervised split (Fig. 3: no positions in training)
     WORK/cache-<W>x<H>               the cache at each row's working resolution
     WORK/runs/<row>/seed<s>/         an `einet train` run (`einet.runs.Run`), scored in eval-val, eval-test
     WORK/floor/<model>-<set>/        the training-free descriptors' scores
+    WORK/runs-self-supervised/, WORK/floor-self-supervised/   the same, trained and scored on the
+                                     self-supervised split (scores at AR@1..25, Fig. 3's curve)
     WORK/init/<model>-seed<s>/       a model's scores at its initialisation
 """
 
@@ -22,12 +25,13 @@ from ...runs import RunData
 from ...spec import ImageSize
 from ...synth import generate
 from ..workspace import ensure_split
-from .config import CACHE_SIZE, LOCATION, VERSION
+from .config import CACHE_SIZE, LOCATION, SCHEMES, VERSION, scored_ns
 
 
 @dataclass(frozen=True)
 class LearningWorkspace:
     root: Path
+    scheme: str = "supervised"  # which split the runs train on and every score is of
 
     @property
     def world(self) -> Path:
@@ -35,7 +39,18 @@ class LearningWorkspace:
 
     @property
     def split(self) -> Path:
-        return self.root / "split"
+        return self.root / self._named("split")
+
+    @property
+    def ns(self) -> tuple[int, ...]:
+        return scored_ns(self.scheme)
+
+    @property
+    def floor(self) -> Path:
+        return self.root / self._named("floor")
+
+    def _named(self, name: str) -> str:
+        return name if self.scheme == "supervised" else f"{name}-{self.scheme}"
 
     def cache(self, size: ImageSize = CACHE_SIZE) -> Path:
         return self.root / CacheConfig(size).folder_name()
@@ -44,16 +59,20 @@ class LearningWorkspace:
         return RunData(self.world, VERSION, self.split, self.cache(size))
 
     def run(self, row: str, seed: int) -> Path:
-        return self.root / "runs" / row / f"seed{seed}"
+        return self.root / self._named("runs") / row / f"seed{seed}"
 
 
 def prepare(root: str | Path, sizes=(CACHE_SIZE,), workers: int = -1, progress: bool = True,
-            world: str = "medium") -> LearningWorkspace:
-    """The world, the split and a cache per size (each kept when already there)."""
-    ws = LearningWorkspace(Path(root))
+            world: str = "medium", scheme: str = "supervised") -> LearningWorkspace:
+    """The world, the scheme's split and a cache per size (each kept when already there; a cache is shared by
+    the splits: it holds frames by token)."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"learning study: scheme must be one of {SCHEMES}, got {scheme!r}")
+    ws = LearningWorkspace(Path(root), scheme)
     generate(ws.world, world, seed=0, workers=workers, progress=progress)
     reader = NuScenesReader(ws.world, VERSION)
-    ensure_split(reader, str(ws.world), VERSION, SplitConfig(protocol="strict", locations=(LOCATION,)), ws.split)
+    ensure_split(reader, str(ws.world), VERSION, SplitConfig(scheme=scheme, protocol="strict", locations=(LOCATION,)),
+                 ws.split)
     for size in sorted(set(sizes), key=str):
         preprocess(ws.world, VERSION, ws.split, ws.cache(size), CacheConfig(size), workers=workers, progress=progress)
     return ws
