@@ -137,8 +137,8 @@ def markdown(payload: dict) -> str:
              if c.endswith(" alone")]
     columns = ["clean", *payload["swaps"], *alone]
     lines = [f"Modality attribution: test AR@1 (%) with one input of every query taken from a frame at least "
-             f"100 m away, mean [min, max] over seeds {payload['seeds']}; - where the model does not read it; 'B alone': "
-             f"the branch descriptor B of a late-fused model scored by itself", "",
+             f"100 m away, mean [min, max] over seeds {payload['seeds']}; - where the model does not read it; "
+             "'B alone': the branch descriptor B of a late-fused model scored by itself", "",
              "| model | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 1)]
     for model, cells in payload["summary"].items():
         lines.append(f"| {model} | " + " | ".join(

@@ -37,7 +37,9 @@ def summarise(cfg: LearningConfig, done: dict, floor: dict) -> dict:
         "ns": list(curve_ns),
         "rows": {r.name: [[recall(done[r.name, s]["test"], n) for n in curve_ns] for s in cfg.seeds] for r in cfg.rows},
         "floor": {name: [recall(floor[name]["test"], n) for n in curve_ns] for name in FLOOR}}
-    return {"seeds": list(cfg.seeds), "scheme": cfg.scheme, **({"recall_curves": recall_curves} if recall_curves else {}), "schedules": {r.name: r.schedule for r in cfg.rows}, "table": table,
+    extra = {"recall_curves": recall_curves} if recall_curves else {}
+    return {"seeds": list(cfg.seeds), "scheme": cfg.scheme, **extra,
+            "schedules": {r.name: r.schedule for r in cfg.rows}, "table": table,
             "curves": curves if any(c["val_ar1"] for runs in curves.values() for c in runs) else {},
             "floor": {f"{n}/{q}": {str(k): recall(res, k) for k in NS}
                                         for n, sets in floor.items() for q, res in sets.items()},
