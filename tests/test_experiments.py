@@ -101,11 +101,11 @@ def test_demo_pipeline_and_its_reuse(tmp_path, capsys):
     cfg = replace(DEMO, train=replace(DEMO.train, steps_per_epoch=1), budgets={})
     first = run_demo(tmp_path / "demo", workers=2, progress=False, cfg=cfg, world_preset="tiny")
     rows = [line.split(",")[0] for line in (tmp_path / "demo" / "report" / "table1.csv").read_text().splitlines()]
-    assert rows[1:5] == ["ot", "lcpr", "einet", "einet (untrained)"]
+    assert rows[1:6] == ["ot", "lcpr", "einet", "einet_plus", "einet (untrained)"]
     assert {"scan_context_lidar", "colour_layout_camera", "handcrafted_fusion"} <= set(rows)
     runs = tmp_path / "demo" / "report" / "runs" / "supervised"
-    assert {m: Run(runs / m).info()["train"]["preset"] for m in ("ot", "lcpr", "einet")} == {
-        "ot": "tiny", "lcpr": "cpu", "einet": "cpu"}  # the fusion models at the learning study's presets
+    assert {m: Run(runs / m).info()["train"]["preset"] for m in ("ot", "lcpr", "einet", "einet_plus")} == {
+        "ot": "tiny", "lcpr": "cpu", "einet": "cpu", "einet_plus": "cpu"}  # the fusion models at the learning study's presets
     second = run_demo(tmp_path / "demo", workers=2, progress=False, cfg=cfg, world_preset="tiny")
     assert second["results"]["I"]["einet"]["locations"] == first["results"]["I"]["einet"]["locations"]
 
