@@ -104,8 +104,9 @@ def test_demo_pipeline_and_its_reuse(tmp_path, capsys):
     assert rows[1:6] == ["ot", "lcpr", "einet", "einet_plus", "einet (untrained)"]
     assert {"scan_context_lidar", "colour_layout_camera", "handcrafted_fusion"} <= set(rows)
     runs = tmp_path / "demo" / "report" / "runs" / "supervised"
+    # the fusion models at the learning study's presets
     assert {m: Run(runs / m).info()["train"]["preset"] for m in ("ot", "lcpr", "einet", "einet_plus")} == {
-        "ot": "tiny", "lcpr": "cpu", "einet": "cpu", "einet_plus": "cpu"}  # the fusion models at the learning study's presets
+        "ot": "tiny", "lcpr": "cpu", "einet": "cpu", "einet_plus": "cpu"}
     second = run_demo(tmp_path / "demo", workers=2, progress=False, cfg=cfg, world_preset="tiny")
     assert second["results"]["I"]["einet"]["locations"] == first["results"]["I"]["einet"]["locations"]
 

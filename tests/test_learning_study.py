@@ -250,3 +250,16 @@ def test_the_self_supervised_scheme_has_runs_floor_and_report_of_its_own(tiny_wo
     assert "Learning study (self-supervised)" in (tmp_path / "report" / "learning-self-supervised.md").read_text()
     with pytest.raises(EINetError, match="scheme"):
         LearningConfig(scheme="unsupervised")
+    # AR@1 per test drive (`einet study logs`): the drives' queries weighted back give the total.
+    from einet.experiments.learning.logs import descriptors_of, per_log, spread_by_condition
+
+    rows = per_log(ws, descriptors_of(ws, "scan_context_lidar", 0))
+    total = json.loads((ws.floor / "scan_context_lidar-test" / "results.json").read_text())
+    location = total["locations"]["boston-seaport"]
+    assert sum(r["queries"] for r in rows) == location["queries"] and len(rows) > 1
+    weighted = sum(r["queries"] * r["ar@1"] for r in rows) / location["queries"]
+    assert weighted == pytest.approx(location["recall_at"]["1"])
+    assert [r["date"] for r in rows] == sorted(r["date"] for r in rows)
+    assert sum(s["logs"] for s in spread_by_condition(rows).values()) == len(rows)
+    with pytest.raises(EINetError, match="einet study learning"):
+        descriptors_of(ws, "einet", 0)  # a row never trained here

@@ -88,6 +88,18 @@ def _register_probes(cmds, schedules: dict) -> None:
     add_workers_arg(a)
     a.set_defaults(func=run_attribution)
 
+    lg = cmds.add_parser("logs", help="test AR@1 per drive and its spread by condition",
+                         description="AR@1 of each test drive (log) for training-free descriptors or trained rows, "
+                                     "from the descriptors the study wrote, and per condition the mean, min and max "
+                                     "over its drives: a condition's AR@1 is the mean of its few drives.")
+    _work_arg(lg)
+    lg.add_argument("--models", type=comma_list(unique=True), default=("scan_context_lidar", "colour_layout_camera"),
+                    metavar="A,B,...", help="training-free descriptors or rows (default: scan_context_lidar,"
+                                            "colour_layout_camera)")
+    lg.add_argument("--seed", type=int, default=0, help="the seed of the rows' runs (default: 0)")
+    lg.add_argument("--out", type=Path, default=None, help="folder to write logs.json to (default: none written)")
+    lg.set_defaults(func=run_logs)
+
     f = cmds.add_parser("figures", help="draw the learning curves of every learning[-TAG].json in a folder",
                         description="What `make docs` runs: RESULTS/learning[-TAG].json -> OUT/learning[-TAG].png.")
     f.add_argument("--results", type=Path, required=True, help="folder of learning[-TAG].json")
@@ -180,6 +192,19 @@ def run_attribution(args) -> int:
     write_json(out / "attribution.json", payload)
     write_bytes(out / "attribution.md", text.encode())
     print(text + f"\nwritten {out / 'attribution.json'}, {out / 'attribution.md'}")
+    return 0
+
+
+def run_logs(args) -> int:
+    from ..experiments.learning.logs import descriptors_of, markdown, per_log, spread_by_condition
+    from ..experiments.learning.workspace import LearningWorkspace
+
+    ws, results = LearningWorkspace(args.work), {}
+    for name in args.models:
+        rows = per_log(ws, descriptors_of(ws, name, args.seed))
+        results[name] = {"logs": rows, "by_condition": spread_by_condition(rows)}
+        print(markdown(name, rows))
+    _written(results, args.out, "logs")
     return 0
 
 

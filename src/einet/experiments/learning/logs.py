@@ -1,0 +1,70 @@
+"""Test AR@1 per drive (`einet study logs`): how much of a condition's AR@1 is which drives it has.
+
+The test queries come from a few drives (the medium world's test set holds 18 logs: 13 by day, 2 at night, 3 in
+rain), and a drive's own streets, traffic and parked cars move its AR@1 far more than its light: a night
+scan is byte for byte the scan the same drive gives by day (tests/test_conditions.py), yet scan context's
+day logs alone range over tens of points. A condition's AR@1 is then read against the spread of its logs.
+The scores are computed from the descriptors a study already wrote (RUN/eval-test, WORK/floor/NAME-test).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ...benchmark.evaluate import load_descriptors
+from ...benchmark.files import load_set
+from ...benchmark.metrics import evaluate_descriptors
+from ...errors import EINetError
+from ...nuscenes import CONDITIONS, NuScenesReader
+from .config import FLOOR, LOCATION, VERSION
+from .workspace import LearningWorkspace
+
+
+def descriptors_of(ws: LearningWorkspace, name: str, seed: int) -> Path:
+    """The test descriptors of a training-free descriptor (WORK/floor) or of a row's run of `seed`."""
+    path = ws.floor / f"{name}-test" / "descriptors.npz" if name in FLOOR else \
+        ws.run(name, seed) / "eval-test" / "descriptors.npz"
+    if not path.is_file():
+        raise EINetError(f"{path}: not there; run `einet study learning --work {ws.root}` for {name!r} first")
+    return path
+
+
+def per_log(ws: LearningWorkspace, descriptors: Path) -> list[dict]:
+    """One row per test drive, by date: its log token, condition, date, queries and AR@1."""
+    table = load_descriptors(descriptors)  # token -> descriptor
+    db, test = load_set(ws.split, LOCATION, "database"), load_set(ws.split, LOCATION, "test")
+    missing = next((t for t in [*db.tokens, *test.tokens] if t not in table), None)
+    if missing is not None:
+        raise EINetError(f"{descriptors}: no descriptor of split token {missing!r} (of another split?)")
+    frames = {f.sample_token: f for f in NuScenesReader(ws.world, VERSION).frames()}
+    logs = [frames[t].log_token for t in test.tokens]
+    # AR@1 per drive: evaluate_descriptors' per-group scores, grouped by log instead of by condition.
+    result = evaluate_descriptors(np.stack([table[t] for t in db.tokens]), np.stack([table[t] for t in test.tokens]),
+                                  test.ground_truth, (1,), conditions=logs)
+    first = {log: frames[t] for t, log in reversed(list(zip(test.tokens, logs)))}
+    rows = [{"log": log, "condition": first[log].condition, "date": first[log].date, "queries": queries,
+             "ar@1": float(recall[1])} for log, (queries, recall) in result.by_condition.items()]
+    return sorted(rows, key=lambda r: r["date"])
+
+
+def spread_by_condition(rows: list[dict]) -> dict:
+    """condition -> {logs, mean over its logs, min, max} of the drives' AR@1."""
+    out = {}
+    for condition in CONDITIONS:
+        values = [r["ar@1"] for r in rows if r["condition"] == condition]
+        if values:
+            out[condition] = {"logs": len(values), "mean_of_logs": float(np.mean(values)),
+                              "min": float(np.min(values)), "max": float(np.max(values))}
+    return out
+
+
+def markdown(name: str, rows: list[dict]) -> str:
+    lines = [f"{name}: test AR@1 (%) per drive", "", "| date | log | condition | queries | AR@1 |",
+             "|---|---|---|---|---|"]
+    lines += [f"| {r['date']} | {r['log'][:8]} | {r['condition']} | {r['queries']} | {r['ar@1']:.1f} |" for r in rows]
+    lines += ["", "| condition | logs | mean of logs | min | max |", "|---|---|---|---|---|"]
+    lines += [f"| {c} | {s['logs']} | {s['mean_of_logs']:.1f} | {s['min']:.1f} | {s['max']:.1f} |"
+              for c, s in spread_by_condition(rows).items()]
+    return "\n".join(lines) + "\n"
