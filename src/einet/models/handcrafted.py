@@ -20,6 +20,7 @@ from torch import nn
 
 from ..spec import IMAGENET_MEAN, IMAGENET_STD
 from .base import PlaceModel
+from .layers.polar import polar_cells
 from .layers.views import pair_opposite_views
 from .registry import register_model
 
@@ -53,14 +54,10 @@ class ScanContextLidar(PlaceModel):
 
     def polar_grid(self, points: torch.Tensor) -> torch.Tensor:
         """(N, >=3) points in the LiDAR frame -> (rings, sectors) max height above the ground, 0 if empty."""
-        x, y, z = points[:, 0], points[:, 1], points[:, 2] + self.sensor_height
-        r = torch.sqrt(x * x + y * y)
-        keep = (r > 2.0) & (r < self.max_range)
-        ring = (r[keep] / self.max_range * self.rings).long().clamp(max=self.rings - 1)
-        sector = ((torch.atan2(y[keep], x[keep]) + math.pi) / (2 * math.pi) * self.sectors).long()
-        sector = sector.clamp(max=self.sectors - 1)
+        cell, keep = polar_cells(points[:, 0], points[:, 1], self.rings, self.sectors, self.max_range)
+        z = points[:, 2] + self.sensor_height
         grid = torch.zeros(self.rings * self.sectors, dtype=points.dtype, device=points.device)
-        grid = grid.scatter_reduce(0, ring * self.sectors + sector, z[keep].clamp(min=0), "amax")
+        grid = grid.scatter_reduce(0, cell[keep], z[keep].clamp(min=0), "amax")
         return grid.view(self.rings, self.sectors)
 
     def forward(self, batch: dict) -> dict:

@@ -15,12 +15,11 @@ out_dim values; at initialisation half of the branch is the training-free descri
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 
 from ...geometry import RangeImageSpec, range_image_to_points
+from ..layers.polar import polar_cells
 
 SENSOR_HEIGHT = 1.84  # metres of the LiDAR above the ground (nuScenes' roof LiDAR; the training-free one's)
 
@@ -33,11 +32,9 @@ def polar_grid(ranges: torch.Tensor, spec: RangeImageSpec, rings: int, sectors: 
     b = ranges.shape[0]
     points, valid = range_image_to_points(ranges.clamp(min=0), spec)  # (B, H*W, 3) in the LiDAR frame
     x, y, z = points.unbind(-1)
-    distance = torch.sqrt(x * x + y * y)
-    keep = valid & (distance > 2.0) & (distance < max_range)
-    ring = (distance / max_range * rings).long().clamp(max=rings - 1)
-    sector = ((torch.atan2(y, x) + math.pi) / (2 * math.pi) * sectors).long().clamp(max=sectors - 1)
-    cell = (torch.arange(b, device=ranges.device)[:, None] * rings + ring) * sectors + sector
+    cell, keep = polar_cells(x, y, rings, sectors, max_range)
+    cell = cell + torch.arange(b, device=ranges.device)[:, None] * (rings * sectors)  # frame b's cells after b-1's
+    keep = keep & valid
     cell, height = cell[keep], (z[keep] + SENSOR_HEIGHT).clamp(min=0)
     top = torch.zeros(b * rings * sectors, dtype=ranges.dtype, device=ranges.device)
     top = top.scatter_reduce(0, cell, height, "amax")
