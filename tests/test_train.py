@@ -77,6 +77,11 @@ def test_cli_trains_validates_and_refuses_a_cache_of_another_resolution(inputs, 
     validated = train(_data(inputs), tmp_path / "w", cfg, progress=False, overrides=SMALLER)
     row = validated["epochs"][0]
     assert 0 <= row["val_ar@1"] <= row["val_ar@20"] <= 100
+    # validate_last=False (the learning study, which scores the last epoch itself): one training call, every
+    # epoch but the last validated.
+    cfg = TrainConfig(preset="tiny", epochs=2, steps_per_epoch=1, validate=True, validate_last=False)
+    rows = train(_data(inputs), tmp_path / "x", cfg, progress=False, overrides=SMALLER)["epochs"]
+    assert "val_ar@1" in rows[0] and "val_ar@1" not in rows[1]
 
 
 def test_evaluate_a_run_end_to_end(inputs, tmp_path, capsys):

@@ -30,6 +30,7 @@ class TrainConfig:
     warmup_steps: int = 0  # steps of the model's warm-up stage (PlaceModel.warmup) before the first epoch
     warmup_lr: float = 1e-3  # the warm-up's own Adam: depth from a random encoder needs 1e-3 to learn in minutes
     validate: bool = True
+    validate_last: bool = True  # False: the last epoch is not validated here (its caller scores it, as the study)
     locations: tuple[str, ...] = ()  # train and validate on these locations of the split (default: all)
     device: str = "auto"  # auto: the GPU when there is one
     amp: bool = True  # bfloat16 autocast on GPUs (ignored on CPUs)

@@ -187,7 +187,7 @@ class Trainer:
     def end_epoch(self, row: dict) -> None:
         """The epoch's hooks on the main process: validation, the log row, the checkpoint."""
         if self.dist.main:
-            if self.cfg.validate:
+            if self.cfg.validate and (self.cfg.validate_last or row["epoch"] < self.cfg.epochs):
                 row.update(validate(self.model, self.source, self.split, self.cfg.locations, self.cfg.workers))
             for key, value in row.items():
                 if key != "epoch":

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 from ...benchmark.evaluate import load_descriptors
 from ...benchmark.files import load_set
@@ -44,21 +43,21 @@ def continue_from(base: Run, dest, ws: LearningWorkspace) -> Run:
 
 
 def train_row(ws: LearningWorkspace, r: Row, seed: int, progress: bool = True) -> Run:
-    """Train (or finish) one run. Every epoch but the last is validated in the loop; the last epoch's
-    validation comes from `final_scores`, which describes the database once for validation and test queries."""
+    """Train (or finish) one run, in one call. Every epoch but the last is validated in the loop
+    (`validate_last=False`); the last epoch's validation comes from `final_scores`, which describes the database
+    once for validation and test queries."""
     run = Run(ws.run(r.name, seed))
-    cfg = TrainConfig(model=r.model, seed=seed, validate=True, recipe="paper-common", **r.schedule)
+    cfg = TrainConfig(model=r.model, seed=seed, validate=True, validate_last=False, recipe="paper-common",
+                      **r.schedule)
     if ws.scheme != "supervised" and r.name in CONTINUES:
         raise EINetError(f"learning study: {r.name} continues another row, in the supervised scheme only")
     if run.latest_epoch() is None and run.path.exists():
         remove_locked(run.path, "einet study learning")  # died before its first checkpoint (refused while trained)
     if r.name in CONTINUES and not run.path.exists():
         run = continue_from(Run(ws.run(CONTINUES[r.name], seed)), run.path, ws)
-    for epochs, validate in ((cfg.epochs - 1, True), (cfg.epochs, False)):
-        done = run.latest_epoch() or 0
-        if epochs > done:
-            train(ws.data(r.cache_size), run.path, replace(cfg, epochs=epochs, validate=validate), resume=done > 0,
-                  progress=progress, overrides=r.overrides)
+    done = run.latest_epoch() or 0
+    if cfg.epochs > done:
+        train(ws.data(r.cache_size), run.path, cfg, resume=done > 0, progress=progress, overrides=r.overrides)
     return run
 
 
