@@ -100,6 +100,18 @@ def _register_probes(cmds, schedules: dict) -> None:
     lg.add_argument("--out", type=Path, default=None, help="folder to write logs.json to (default: none written)")
     lg.set_defaults(func=run_logs)
 
+    v = cmds.add_parser("verdict", help="the paper's claims against the committed results: holds, fails, or "
+                                        "inside the seed spread",
+                        description="Reads RESULTS/learning.json (Table I, Table II), "
+                                    "RESULTS/learning-self-supervised.json (Fig. 3) and a runtime result of "
+                                    "benchmarks/einet_runtime.py (Table IV); prints the verdict table and writes "
+                                    "RESULTS/verdict.md. A result not there leaves its claims 'not measured'.")
+    v.add_argument("--results", type=Path, default=Path("docs/results"), help="folder of the study's results "
+                                                                               "(default: docs/results)")
+    v.add_argument("--runtime", type=Path, default=Path("benchmarks/results/einet_runtime_paper_cpu.json"),
+                   help="benchmarks/einet_runtime.py's result (default: %(default)s)")
+    v.set_defaults(func=run_verdict)
+
     f = cmds.add_parser("figures", help="draw the learning curves of every learning[-TAG].json in a folder",
                         description="What `make docs` runs: RESULTS/learning[-TAG].json -> OUT/learning[-TAG].png.")
     f.add_argument("--results", type=Path, required=True, help="folder of learning[-TAG].json")
@@ -205,6 +217,21 @@ def run_logs(args) -> int:
         results[name] = {"logs": rows, "by_condition": spread_by_condition(rows)}
         print(markdown(name, rows))
     _written(results, args.out, "logs")
+    return 0
+
+
+def run_verdict(args) -> int:
+    from ..experiments.learning.verdict import markdown, verdicts
+    from ..io import read_json, write_bytes
+
+    def found(path: Path):
+        return read_json(path, "study result") if path.is_file() else None
+
+    rows = verdicts(found(args.results / "learning.json"), found(args.results / "learning-self-supervised.json"),
+                    found(args.runtime))
+    text = markdown(rows)
+    write_bytes(args.results / "verdict.md", text.encode())
+    print(text + f"\nwritten {args.results / 'verdict.md'}")
     return 0
 
 
