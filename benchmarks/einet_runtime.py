@@ -23,12 +23,13 @@ def main(argv=None) -> dict:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args(argv)
-    from einet.models import create_model
+    from einet.models import create_model, random_init
     from einet.models.summary import example_batch
     from einet.report.runtime import PAPER_MS, module_times
     from einet.runs import to_device
 
-    model = create_model("einet", preset=args.preset).eval().to(args.device)
+    # Timing needs no trained or ImageNet weights (nothing is downloaded): the paper preset, randomly initialised.
+    model = create_model("einet", preset=args.preset, **random_init("einet")).eval().to(args.device)
     batch = to_device(example_batch(model), torch.device(args.device))
     runs = {"fp32": module_times(model, batch, args.repeat, autocast=False)}
     if args.device.startswith("cuda"):
