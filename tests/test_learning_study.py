@@ -160,6 +160,13 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert main(["study", "attribution", "--work", str(ws.root), "--models", "ot", "--seeds", "0"]) == 0
     assert json.loads((ws.root / "report" / "attribution.json").read_text()) == swaps  # the default --out: WORK/report
     assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps  # reused, not scored again
+    # The paper's protocol (a query's own drive in the database): the same run scores at least as high there.
+    assert main(["study", "protocol", "--work", str(ws.root), "--models", "ot", "--seeds", "0", "--workers", "0"]) == 0
+    leak = json.loads((ws.root / "report" / "protocol.json").read_text())
+    assert leak["runs"][0]["strict"] == payload["table"][0]["ar@1"][0]
+    assert json.loads((ws.root / "split-paper" / "manifest.json").read_text())["config"]["protocol"] == "paper"
+    assert leak["floor"]["scan_context_lidar"]["paper"] > leak["floor"]["scan_context_lidar"]["strict"]
+    assert (ws.run("ot", 0) / "eval-test-paper-protocol" / "results.json").is_file()
 
 
 def test_attribution_swaps_what_each_model_reads_and_tabulates_the_seeds(tmp_path, capsys):

@@ -100,6 +100,20 @@ def _register_probes(cmds, schedules: dict) -> None:
     lg.add_argument("--out", type=Path, default=None, help="folder to write logs.json to (default: none written)")
     lg.set_defaults(func=run_logs)
 
+    pr = cmds.add_parser("protocol", help="trained runs scored under the paper's protocol too: the leak",
+                         description="Each trained run of the learning study (its last checkpoint, trained on the "
+                                     "strict protocol) and the training-free floor scored on the paper protocol's "
+                                     "split of the same world (a test query's own drive in the database). Writes "
+                                     "OUT/protocol.{json,md}.")
+    _work_arg(pr)
+    pr.add_argument("--models", type=comma_list(unique=True), default=tuple(schedules), metavar="A,B,...",
+                    help=f"rows (comma-separated; default: {','.join(schedules)})")
+    pr.add_argument("--seeds", type=comma_list(int, unique=True), default=(0, 1, 2), metavar="A,B,...",
+                    help="seeds (comma-separated; default: 0,1,2)")
+    pr.add_argument("--out", type=Path, default=None, help="report folder (default: WORK/report)")
+    add_workers_arg(pr)
+    pr.set_defaults(func=run_protocol)
+
     v = cmds.add_parser("verdict", help="the paper's claims against the committed results: holds, fails, or "
                                         "inside the seed spread",
                         description="Reads RESULTS/learning.json (Table I, Table II), "
@@ -217,6 +231,20 @@ def run_logs(args) -> int:
         results[name] = {"logs": rows, "by_condition": spread_by_condition(rows)}
         print(markdown(name, rows))
     _written(results, args.out, "logs")
+    return 0
+
+
+def run_protocol(args) -> int:
+    from ..experiments.learning.protocol import markdown, protocol_scores
+    from ..experiments.learning.workspace import LearningWorkspace
+    from ..io import write_bytes, write_json
+
+    out = args.out or args.work / "report"
+    payload = protocol_scores(LearningWorkspace(args.work), args.models, args.seeds, args.workers)
+    text = markdown(payload)
+    write_json(out / "protocol.json", payload)
+    write_bytes(out / "protocol.md", text.encode())
+    print(text + f"\nwritten {out / 'protocol.json'}, {out / 'protocol.md'}")
     return 0
 
 

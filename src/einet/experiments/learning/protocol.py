@@ -1,0 +1,77 @@
+"""The learning study's trained runs under the paper's protocol (`einet study protocol`): the leak, measured.
+
+The study trains and scores on the strict protocol, whose database holds only frames from before the date
+threshold. Under the paper's protocol a test query's own drive is in the database too, so a query can be
+matched to frames of its own drive a few seconds away: every descriptor scores higher, and a descriptor that
+recognises a drive rather than a place gains most. Each run's last checkpoint is scored on the paper
+protocol's split of the same world and location (WORK/split-paper, built on first use; its frames are added
+to the run's cache), into RUN/eval-test-paper-protocol; the training-free floor into WORK/floor-paper.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ...benchmark import SplitConfig
+from ...evaluate.run import Evaluation
+from ...models import create_model
+from ...nuscenes import NuScenesReader
+from ...preprocess.cache import CacheConfig, load_cache_manifest
+from ...preprocess.run import preprocess
+from ...runs import RunData
+from ..scores import model_scores, run_scores
+from ..workspace import ensure_split
+from .attribution import scored_run
+from .config import FLOOR, LOCATION, NS, VERSION
+from .runs import floor_scores, recall
+from .workspace import LearningWorkspace
+
+
+def paper_split(ws: LearningWorkspace, caches: list[Path], workers: int = -1, progress: bool = True) -> Path:
+    """WORK/split-paper (the paper's protocol, the study's location), its frames added to each cache."""
+    out = ws.root / "split-paper"
+    reader = NuScenesReader(ws.world, VERSION)
+    ensure_split(reader, str(ws.world), VERSION, SplitConfig(protocol="paper", locations=(LOCATION,)), out)
+    for cache in dict.fromkeys(caches):
+        cfg = CacheConfig.from_manifest(load_cache_manifest(cache), cache)
+        preprocess(ws.world, VERSION, out, cache, cfg, workers=workers, progress=progress)
+    return out
+
+
+def protocol_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1,
+                    progress: bool = True) -> dict:
+    """{"runs": [{model, seed, strict, paper}], "floor": {name: {strict, paper}}, "summary": per model the mean
+    strict and paper AR@1 and their difference}."""
+    runs = [(name, seed, *scored_run(ws, name, seed)) for name in models for seed in seeds]
+    split = paper_split(ws, [Path(run.info()["cache"]) for _, _, run, _, _ in runs] + [ws.cache()], workers,
+                        progress)
+    ev = Evaluation("test", ns=NS, figure=False, workers=workers)
+    rows = []
+    for name, seed, run, epoch, clean in runs:
+        paper = run_scores(run, epoch, (ws.world, VERSION, split), ev, run.eval_dir("test-paper-protocol"))
+        rows.append({"model": name, "seed": seed, "strict": recall(clean, 1), "paper": recall(paper, 1)})
+    source = RunData(ws.world, VERSION, split, ws.cache()).frames()
+    floor = {}
+    for name in FLOOR:
+        paper = model_scores(lambda name=name: create_model(name), name, source, split, ev,
+                             ws.root / "floor-paper" / f"{name}-test")
+        floor[name] = {"strict": recall(floor_scores(ws, name)["test"], 1), "paper": recall(paper, 1)}
+    summary = {}
+    for name in models:
+        mine = [r for r in rows if r["model"] == name]
+        strict, paper = (float(np.mean([r[k] for r in mine])) for k in ("strict", "paper"))
+        summary[name] = {"strict": strict, "paper": paper, "leak": paper - strict}
+    return {"seeds": list(seeds), "runs": rows, "floor": floor, "summary": summary}
+
+
+def markdown(payload: dict) -> str:
+    lines = [f"Test AR@1 (%) of the study's runs (trained on the strict protocol), mean over seeds "
+             f"{payload['seeds']}, scored on the strict protocol and on the paper's (a query's own drive in the "
+             "database)", "", "| method | strict | paper protocol | leak |", "|---|---|---|---|"]
+    lines += [f"| {m} | {s['strict']:.1f} | {s['paper']:.1f} | {s['leak']:+.1f} |"
+              for m, s in payload["summary"].items()]
+    lines += [f"| {m} (training-free) | {s['strict']:.1f} | {s['paper']:.1f} | {s['paper'] - s['strict']:+.1f} |"
+              for m, s in payload["floor"].items()]
+    return "\n".join(lines) + "\n"
