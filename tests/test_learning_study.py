@@ -270,3 +270,14 @@ def test_the_self_supervised_scheme_has_runs_floor_and_report_of_its_own(tiny_wo
     assert sum(s["logs"] for s in spread_by_condition(rows).values()) == len(rows)
     with pytest.raises(EINetError, match="einet study learning"):
         descriptors_of(ws, "einet", 0)  # a row never trained here
+
+
+def test_every_row_and_variant_builds_its_model():
+    """A typo in a variant's overrides would otherwise surface an hour into a study."""
+    from einet.experiments.learning.config import VARIANTS
+    from einet.models import create_model
+
+    for name in [*SCHEDULES, *VARIANTS]:
+        r = row(name)
+        model = create_model(r.model, preset=r.schedule["preset"], **r.overrides)
+        assert sum(p.numel() for p in model.parameters()) > 0, name
