@@ -175,14 +175,15 @@ def test_attribution_swaps_what_each_model_reads_and_tabulates_the_seeds(tmp_pat
     from einet.models import create_model
 
     readable = {name: columns(create_model(name, preset="tiny")) for name in ("ot", "lcpr", "einet", "einet_rc",
-                                                                                "einet_plus")}
+                                                                                "einet_plus", "cvtnet", "adafusion")}
     assert readable == {"ot": ["LiDAR range"], "lcpr": ["LiDAR range", "images"],
                         "einet": ["LiDAR range", "pseudo range", "rendered colours"],  # images: the pseudo range
                         "einet_rc": ["LiDAR range", "pseudo range"],
-                        "einet_plus": ["LiDAR range", "pseudo range", "rendered colours", "appearance path", "images"]}
+                        "einet_plus": ["LiDAR range", "pseudo range", "rendered colours", "appearance path", "images"],
+                        "cvtnet": ["LiDAR range + BEV layers"], "adafusion": ["images", "LiDAR occupancy"]}
     cells = {"clean": {"mean": 30.0, "min": 28.0, "max": 32.0}, "LiDAR range": {"mean": 1.0, "min": 0.5, "max": 1.5}}
     text = markdown({"seeds": [0, 1], "swaps": SWAPS, "summary": {"ot": cells}})
-    assert "| ot | 30.0 [28.0, 32.0] | 1.0 [0.5, 1.5] | - | - | - | - |" in text
+    assert "| ot | 30.0 [28.0, 32.0] | 1.0 [0.5, 1.5] | - | - | - | - | - | - |" in text
     assert main(["study", "attribution", "--work", str(tmp_path), "--models", "ot", "--seeds", "0"]) != 0
     assert "einet study learning" in capsys.readouterr().err  # the command that makes the missing run
 

@@ -85,6 +85,8 @@ def _register_probes(cmds, schedules: dict) -> None:
     a.add_argument("--seeds", type=comma_list(int, unique=True), default=(0, 1, 2), metavar="A,B,...",
                    help="seeds (comma-separated; default: 0,1,2)")
     a.add_argument("--out", type=Path, default=None, help="report folder (default: WORK/report)")
+    a.add_argument("--swaps", type=comma_list(unique=True), default=(), metavar="A,B,...",
+                   help="only these columns, e.g. 'LiDAR range,images' (default: every input the model reads)")
     add_workers_arg(a)
     a.set_defaults(func=run_attribution)
 
@@ -211,7 +213,7 @@ def run_attribution(args) -> int:
     out = args.out or args.work / "report"
     report, fix = out / "attribution.json", "move it away to start a new report"
     previous = read_json(report, "attribution report", fix) if report.exists() else None
-    new = attribution(LearningWorkspace(args.work), args.models, args.seeds, args.workers)
+    new = attribution(LearningWorkspace(args.work), args.models, args.seeds, args.workers, args.swaps)
     with shape_errors(report, "attribution report", fix):
         payload = joined(previous, new)
     text = markdown(payload)

@@ -32,6 +32,8 @@ SWAPS = {
     "rendered colours": ("lidar_range:rgb", "lidar_range:visible"),
     "appearance path": ("appearance",),  # EINet+'s
     "images": ("images",),  # every way the images reach the descriptor
+    "LiDAR range + BEV layers": ("range_bev",),  # CVTNet's LiDAR input
+    "LiDAR occupancy": ("occupancy",),  # AdaFusion's LiDAR input
 }
 
 
@@ -63,13 +65,14 @@ def scored_run(ws: LearningWorkspace, name: str, seed: int) -> tuple[Run, int, d
     return run, epoch, clean
 
 
-def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1) -> dict:
-    """{"model", "seed", "clean": AR@1, "swapped": {column: AR@1}} for one trained run."""
+def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1, only: tuple[str, ...] = ()) -> dict:
+    """{"model", "seed", "clean": AR@1, "swapped": {column: AR@1}, "branches": {branch: AR@1 alone}} for one
+    trained run; `only`: these SWAPS columns (of those the model reads), not all."""
     run, epoch, clean = scored_run(ws, name, seed)
     model, _ = run.load_model(epoch)
     known = load_descriptors(run.eval_dir("test") / "descriptors.npz")
     swapped = {}
-    for column in columns(model):
+    for column in (c for c in columns(model) if not only or c in only):
         keys = SWAPS[column]
         ev = Evaluation("test", ns=ws.ns, swap=keys, figure=False, workers=workers)
         out = run.eval_dir("test-swap-" + "+".join(keys).replace(":", "_"))
@@ -102,9 +105,13 @@ def source(ws: LearningWorkspace, run: Run):
     return RunData(ws.world, VERSION, ws.split, run.info()["cache"]).frames()
 
 
-def attribution(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1) -> dict:
+def attribution(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1,
+                only: tuple[str, ...] = ()) -> dict:
     """The payload: every run's row, and per model the mean and spread over seeds of each column."""
-    return payload([attribute_run(ws, m, s, workers) for m in models for s in seeds], seeds)
+    unknown = sorted(set(only) - set(SWAPS))
+    if unknown:
+        raise EINetError(f"attribution: unknown swap column(s) {unknown}; choose among {', '.join(SWAPS)}")
+    return payload([attribute_run(ws, m, s, workers, only) for m in models for s in seeds], seeds)
 
 
 def payload(runs: list[dict], seeds) -> dict:
