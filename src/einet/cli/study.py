@@ -46,6 +46,7 @@ def register(sub) -> None:
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=run_learning)
     _register_probes(cmds, SCHEDULES)
+    _register_readings(cmds, SCHEDULES)
 
 
 def _register_probes(cmds, schedules: dict) -> None:
@@ -90,6 +91,10 @@ def _register_probes(cmds, schedules: dict) -> None:
     add_workers_arg(a)
     a.set_defaults(func=run_attribution)
 
+
+
+def _register_readings(cmds, schedules: dict) -> None:
+    """The commands that read what the study made: per drive, under the paper's protocol, the verdict, figures."""
     lg = cmds.add_parser("logs", help="test AR@1 per drive and its spread by condition",
                          description="AR@1 of each test drive (log) for training-free descriptors or trained rows, "
                                      "from the descriptors the study wrote, and per condition the mean, min and max "
@@ -125,7 +130,7 @@ def _register_probes(cmds, schedules: dict) -> None:
     v.add_argument("--results", type=Path, default=Path("docs/results"), help="folder of the study's results "
                                                                                "(default: docs/results)")
     v.add_argument("--runtime", type=Path, default=Path("benchmarks/results/einet_runtime_paper_cpu.json"),
-                   help="benchmarks/einet_runtime.py's result (default: %(default)s)")
+                   help="the runtime benchmark's result (default: benchmarks/results/einet_runtime_paper_cpu.json)")
     v.set_defaults(func=run_verdict)
 
     f = cmds.add_parser("figures", help="draw the learning curves of every learning[-TAG].json in a folder",
