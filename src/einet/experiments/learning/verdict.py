@@ -52,6 +52,8 @@ def curve_verdict(payload: dict | None, chain: list[str]) -> tuple[str, str]:
                 for i in range(rows[a].shape[1])]
     worst = "fails" if "fails" in verdicts else "inside the seed spread" if "inside the seed spread" in verdicts \
         else "holds"
+    seeds = rows[chain[0]].shape[0]
+    worst += " (one seed: no spread to judge)" if seeds == 1 else ""
     return worst, ", ".join(f"{m} AR@1 {rows[m][:, 0].mean():.1f} AR@25 {rows[m][:, -1].mean():.1f}" for m in chain)
 
 
