@@ -12,7 +12,10 @@ place recognition worse (docs/learning.md). EINet-rL (no L_d) has no warm-up sta
 
 EINet+ (`appearance_path=True`, our addition) adds a learned appearance descriptor from the camera encoder
 (appearance.py), combined with the range descriptor by a projection; `rgb_gain` and `rgb_relative` change how
-the LiDAR branch reads the rendered colours (both off by default, as the paper).
+the LiDAR branch reads the rendered colours (both off by default, as the paper). Its fusion options (all off
+by default): late fusion of the branch descriptors, a triplet loss per branch, branch dropout, a learning
+rate per submodule, a brightness gate (late_fusion.py) and a polar height branch (bev.py); forward's
+"branches" holds each branch's descriptor.
 """
 
 from __future__ import annotations
