@@ -124,13 +124,14 @@ def _register_readings(cmds, schedules: dict) -> None:
     v = cmds.add_parser("verdict", help="the paper's claims against the committed results: holds, fails, or "
                                         "inside the seed spread",
                         description="Reads RESULTS/learning.json (Table I, Table II), "
-                                    "RESULTS/learning-self-supervised.json (Fig. 3) and a runtime result of "
-                                    "benchmarks/einet_runtime.py (Table IV); prints the verdict table and writes "
-                                    "RESULTS/verdict.md. A result not there leaves its claims 'not measured'.")
+                                    "RESULTS/learning-self-supervised.json (Fig. 3) and RESULTS/einet_runtime.json "
+                                    "(benchmarks/einet_runtime.py's result: Table IV); prints the verdict table and "
+                                    "writes RESULTS/verdict.md. A result not there leaves its claims 'not measured'.")
     v.add_argument("--results", type=Path, default=Path("docs/results"), help="folder of the study's results "
                                                                                "(default: docs/results)")
-    v.add_argument("--runtime", type=Path, default=Path("benchmarks/results/einet_runtime_paper_cpu.json"),
-                   help="the runtime benchmark's result (default: benchmarks/results/einet_runtime_paper_cpu.json)")
+    v.add_argument("--runtime", type=Path, default=None,
+                   help="a result of benchmarks/einet_runtime.py, copied beside the results (default: "
+                        "RESULTS/einet_runtime.json)")
     v.set_defaults(func=run_verdict)
 
     f = cmds.add_parser("figures", help="draw the learning curves of every learning[-TAG].json in a folder",
@@ -263,7 +264,7 @@ def run_verdict(args) -> int:
         return read_json(path, "study result") if path.is_file() else None
 
     rows = verdicts(found(args.results / "learning.json"), found(args.results / "learning-self-supervised.json"),
-                    found(args.runtime))
+                    found(args.runtime or args.results / "einet_runtime.json"))
     text = markdown(rows)
     write_bytes(args.results / "verdict.md", text.encode())
     print(text + f"\nwritten {args.results / 'verdict.md'}")
