@@ -80,17 +80,21 @@ def _register_probes(cmds, schedules: dict) -> None:
                                     "at least 100 m away, the database unchanged. Writes OUT/attribution.{json,md}; "
                                     "rows of other models already there (same seeds) are kept, so the table grows "
                                     "over calls.")
-    _work_arg(a)
-    a.add_argument("--models", type=comma_list(unique=True), default=tuple(schedules), metavar="A,B,...",
-                   help=f"rows (comma-separated; default: {','.join(schedules)})")
-    a.add_argument("--seeds", type=comma_list(int, unique=True), default=(0, 1, 2), metavar="A,B,...",
-                   help="seeds (comma-separated; default: 0,1,2)")
-    a.add_argument("--out", type=Path, default=None, help="report folder (default: WORK/report)")
+    _trained_runs_args(a, schedules)
     a.add_argument("--swaps", type=comma_list(unique=True), default=(), metavar="A,B,...",
                    help="only these columns, e.g. 'LiDAR range,images' (default: every input the model reads)")
     add_workers_arg(a)
     a.set_defaults(func=run_attribution)
 
+
+def _trained_runs_args(p, schedules: dict) -> None:
+    """--work, --models, --seeds and --out of a command that reads the study's trained runs into a report."""
+    _work_arg(p)
+    p.add_argument("--models", type=comma_list(unique=True), default=tuple(schedules), metavar="A,B,...",
+                   help=f"rows (comma-separated; default: {','.join(schedules)})")
+    p.add_argument("--seeds", type=comma_list(int, unique=True), default=(0, 1, 2), metavar="A,B,...",
+                   help="seeds (comma-separated; default: 0,1,2)")
+    p.add_argument("--out", type=Path, default=None, help="report folder (default: WORK/report)")
 
 
 def _register_readings(cmds, schedules: dict) -> None:
@@ -112,12 +116,7 @@ def _register_readings(cmds, schedules: dict) -> None:
                                      "strict protocol) and the training-free floor scored on the paper protocol's "
                                      "split of the same world (a test query's own drive in the database). Writes "
                                      "OUT/protocol.{json,md}.")
-    _work_arg(pr)
-    pr.add_argument("--models", type=comma_list(unique=True), default=tuple(schedules), metavar="A,B,...",
-                    help=f"rows (comma-separated; default: {','.join(schedules)})")
-    pr.add_argument("--seeds", type=comma_list(int, unique=True), default=(0, 1, 2), metavar="A,B,...",
-                    help="seeds (comma-separated; default: 0,1,2)")
-    pr.add_argument("--out", type=Path, default=None, help="report folder (default: WORK/report)")
+    _trained_runs_args(pr, schedules)
     add_workers_arg(pr)
     pr.set_defaults(func=run_protocol)
 

@@ -20,7 +20,7 @@ from torch import nn
 
 from ..spec import IMAGENET_MEAN, IMAGENET_STD
 from .base import PlaceModel
-from .layers.polar import polar_cells
+from .layers.polar import SENSOR_HEIGHT, polar_cells
 from .layers.views import pair_opposite_views
 from .registry import register_model
 
@@ -47,7 +47,7 @@ class ScanContextLidar(PlaceModel):
     required_inputs = ("points",)
 
     def __init__(self, rings: int = 20, sectors: int = 60, max_range: float = 60.0, harmonics: int = 6,
-                 sensor_height: float = 1.84):
+                 sensor_height: float = SENSOR_HEIGHT):
         super().__init__()
         self.rings, self.sectors, self.max_range, self.harmonics = rings, sectors, max_range, harmonics
         self.sensor_height = sensor_height

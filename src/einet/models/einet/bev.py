@@ -19,9 +19,7 @@ import torch
 from torch import nn
 
 from ...geometry import RangeImageSpec, range_image_to_points
-from ..layers.polar import polar_cells
-
-SENSOR_HEIGHT = 1.84  # metres of the LiDAR above the ground (nuScenes' roof LiDAR; the training-free one's)
+from ..layers.polar import SENSOR_HEIGHT, polar_cells
 
 
 def polar_grid(ranges: torch.Tensor, spec: RangeImageSpec, rings: int, sectors: int,

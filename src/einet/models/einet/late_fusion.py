@@ -17,8 +17,6 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-BRANCHES = ("range", "appearance", "polar")
-
 
 class BrightnessGate(nn.Module):
     """(B, V, 3, H, W) images -> (B, branches) weights in (0, 2), 1 at initialisation."""

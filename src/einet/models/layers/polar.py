@@ -6,6 +6,8 @@ import math
 
 import torch
 
+SENSOR_HEIGHT = 1.84  # metres of nuScenes' roof LiDAR above the ground: heights in a polar grid are above the ground
+
 
 def polar_cells(x: torch.Tensor, y: torch.Tensor, rings: int, sectors: int, max_range: float,
                 min_range: float = 2.0) -> tuple[torch.Tensor, torch.Tensor]:
