@@ -34,10 +34,15 @@ def test_bad_dataroot_exits_2_with_the_path(tmp_path, capsys):
 def test_info_and_show(micro_world, tmp_path, capsys):
     assert main(["info", "--dataroot", str(micro_world)]) == 0
     assert "boston-seaport" in capsys.readouterr().out
-    out = tmp_path / "frame.png"
+    out = tmp_path / "frames"
     assert main(["show", "--dataroot", str(micro_world), "--token", "#7", "--out", str(out)]) == 0
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    token = NuScenesReader(micro_world).frames()[7].sample_token
+    assert (out / f"{token}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["show", "--dataroot", str(micro_world), "--token", "f" * 32, "--out", str(out)]) == 2
+    # --out is a folder in every command: a file name (einet's spelling before) is refused, naming the folder.
+    capsys.readouterr()
+    assert main(["show", "--dataroot", str(micro_world), "--out", str(tmp_path / "frame.png")]) == 2
+    assert f"give --out {tmp_path}" in capsys.readouterr().err and not (tmp_path / "frame.png").exists()
 
 
 def test_benchmark_build_stats_evaluate(tables_world, tmp_path, capsys):
@@ -45,17 +50,16 @@ def test_benchmark_build_stats_evaluate(tables_world, tmp_path, capsys):
     assert main(["benchmark", "build", "--dataroot", str(tables_world), "--locations", "boston-seaport",
                  "--out", str(split)]) == 0
     assert "| boston-seaport |" in capsys.readouterr().out
-    png = tmp_path / "map.png"
-    assert main(["benchmark", "stats", "--split", str(split), "--out", str(png)]) == 0
-    assert png.stat().st_size > 10000
+    assert main(["benchmark", "stats", "--split", str(split), "--out", str(tmp_path / "maps")]) == 0
+    assert (tmp_path / "maps" / "boston-seaport.png").stat().st_size > 10000
     # An oracle descriptor (the true position) finds the place; noise makes it worse, never better.
     reader = NuScenesReader(tables_world)
     tokens = np.array(reader.sample_tokens)
     oracle = tmp_path / "oracle.npz"
     np.savez(oracle, tokens=tokens, descriptors=reader.positions[:, :2].astype(np.float32))
-    result = tmp_path / "result.json"
+    result = tmp_path / "scores" / "results.json"
     assert main(["benchmark", "evaluate", "--split", str(split), "--descriptors", str(oracle),
-                 "--out", str(result)]) == 0
+                 "--out", str(result.parent)]) == 0
     assert "AR@1" in capsys.readouterr().out
     r = json.loads(result.read_text())["locations"]["boston-seaport"]
     assert r["recall_at"]["1"] == 100.0 and r["f1_max"] > 0.9
@@ -64,7 +68,7 @@ def test_benchmark_build_stats_evaluate(tables_world, tmp_path, capsys):
     np.savez(noisy, tokens=tokens, descriptors=(reader.positions[:, :2] + rng.normal(0, 30, (len(tokens), 2)))
              .astype(np.float32))
     assert main(["benchmark", "evaluate", "--split", str(split), "--descriptors", str(noisy), "--out",
-                 str(result)]) == 0
+                 str(result.parent)]) == 0
     assert json.loads(result.read_text())["locations"]["boston-seaport"]["recall_at"]["1"] < 60
     partial = tmp_path / "partial.npz"
     np.savez(partial, tokens=tokens[:10], descriptors=np.zeros((10, 2), np.float32))

@@ -125,10 +125,8 @@ def test_one_vocabulary_over_every_subcommand():
             # -1 is "one per core" for every count of processes
             "--jobs defaults to -1": name == "--jobs" and action.default != -1,
             "--version is the table folder": name == "--version" and action.dest != "version",
-            # The studies' --out is a folder in every one of them (show, export and benchmark stats/evaluate still
-            # name the one file they write).
-            "a study's --out is a folder": where.startswith("study") and name == "--out"
-            and "folder" not in str(action.help),
+            # --out is a folder in every command (a command that writes one file names it inside: OUT/<token>.png).
+            "--out is a folder": name == "--out" and "folder" not in str(action.help),
             # argparse shows an option's value as its field's name unless told otherwise (--positives N_POSITIVES)
             "no field name for a value": action.nargs != 0 and not action.choices and action.metavar is None
             and action.dest != name[2:].replace("-", "_"),

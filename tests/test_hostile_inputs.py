@@ -163,9 +163,9 @@ def test_cuda_without_a_gpu(micro_world, split, cache, tmp_path, capsys):
 
 @pytest.mark.parametrize("token", ["#99999", "#abc", "#-1", "#"])
 def test_show_refuses_keyframe_numbers_it_does_not_have(micro_world, tmp_path, capsys, token):
-    err = error_of(["show", "--dataroot", micro_world, "--token", token, "--out", tmp_path / "x.png"], capsys)
+    err = error_of(["show", "--dataroot", micro_world, "--token", token, "--out", tmp_path / "x"], capsys)
     assert f"--token {token!r}" in err and "keyframe number from 0 to" in err
-    assert not (tmp_path / "x.png").exists()
+    assert not (tmp_path / "x").exists()
 
 
 # 4. Garbage: descriptor files and option values that cannot be right.

@@ -309,8 +309,8 @@ def test_export_of_nan_weights_writes_no_model(tiny_train_inputs, tmp_path, caps
     tensors = load_file(str(weights))
     save_file({k: v.fill_(float("nan")) if k.startswith("model.") and v.is_floating_point() else v
                for k, v in tensors.items()}, str(weights))
-    err = error_of(["export", "--run", run, "--out", tmp_path / "ot.onnx"], capsys)
-    assert "not finite" in err and "no model was exported" in err and not (tmp_path / "ot.onnx").exists()
+    err = error_of(["export", "--run", run, "--out", tmp_path / "export"], capsys)
+    assert "not finite" in err and "no model was exported" in err and not (tmp_path / "export").exists()
 
 
 def test_ctrl_c_and_a_full_disk_end_in_one_line(micro_world, micro_split, tmp_path, capsys, monkeypatch):

@@ -97,15 +97,16 @@ def test_export_of_nan_weights_keeps_the_good_model_there(tiny_train_inputs, tmp
     pytest.importorskip("onnxruntime")
     from safetensors.torch import load_file, save_file
 
-    run, onnx = tmp_path / "run", tmp_path / "ot.onnx"
+    run, out = tmp_path / "run", tmp_path / "export"
     train_tiny_ot(tiny_train_inputs, run)
-    assert main(["export", "--run", str(run), "--out", str(onnx)]) == 0
+    assert main(["export", "--run", str(run), "--out", str(out)]) == 0
+    [onnx] = out.glob("*.onnx")
     good = onnx.read_bytes()
     capsys.readouterr()
     weights = run / "checkpoints" / "epoch_001.safetensors"
     save_file({k: v.fill_(float("nan")) if k.startswith("model.") and v.is_floating_point() else v
                for k, v in load_file(str(weights)).items()}, str(weights))
-    err = error_of(["export", "--run", run, "--out", onnx], capsys)
+    err = error_of(["export", "--run", run, "--out", out], capsys)
     assert "not finite" in err and "unchanged" in err and onnx.read_bytes() == good
 
 

@@ -6,7 +6,7 @@ import json
 
 from ..benchmark.config import PROTOCOLS, SCHEMES, SplitConfig
 from ..nuscenes.schema import LOCATION_ABBR, LOCATIONS
-from .common import add_dataroot_args
+from .common import add_dataroot_args, output_in
 from .options import add_config_options, comma_list, config_from_args
 
 # SplitConfig's fields as options (types and defaults come from the dataclass).
@@ -52,7 +52,7 @@ def register(sub) -> None:
                         description="Print the counts table of a split; with --out, draw one location's "
                                     "database and queries.")
     s.add_argument("--split", required=True, help="NUSC-PR split folder")
-    s.add_argument("--out", help="PNG to write (a map of --location)")
+    s.add_argument("--out", help="folder to draw a map of --location into (OUT/<location>.png)")
     s.add_argument("--location", default=None, choices=list(LOCATIONS), help="default: the split's first")
     s.set_defaults(func=run_stats)
 
@@ -65,7 +65,7 @@ def register(sub) -> None:
                    help="query set (default: test)")
     e.add_argument("--n", type=comma_list(int, unique=True), default=(1, 5, 10, 20), metavar="N,...",
                    help="the N of AR@N (comma-separated; default: 1,5,10,20)")
-    e.add_argument("--out", help="write the result as JSON here (Markdown goes to stdout)")
+    e.add_argument("--out", help="folder to write the result into (OUT/results.json; Markdown goes to stdout)")
     e.set_defaults(func=run_evaluate)
 
 
@@ -101,7 +101,7 @@ def run_stats(args) -> int:
     print(counts_table(args.split))
     if args.out:
         location = args.location or load_manifest(args.split)["config"]["locations"][0]
-        print(f"\nwritten {split_map(args.split, location, args.out)}")
+        print(f"\nwritten {split_map(args.split, location, output_in(args.out, location + '.png'))}")
     return 0
 
 
@@ -109,11 +109,12 @@ def run_evaluate(args) -> int:
     from ..benchmark.evaluate import evaluate_split, markdown_table
     from ..io import write_json
 
+    out = output_in(args.out, "results.json") if args.out else None
     result = evaluate_split(args.split, args.descriptors, args.query_set, tuple(args.n))
     print(markdown_table(result))
-    if args.out:
-        write_json(args.out, result)
-        print(f"\nwritten {args.out}")
+    if out:
+        write_json(out, result)
+        print(f"\nwritten {out}")
     else:
         print("\n" + json.dumps(result["locations"]))
     return 0

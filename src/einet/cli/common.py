@@ -17,6 +17,21 @@ def add_dataroot_args(parser) -> None:
                              "v1.0-mini, ...; default: the dataroot's only v1.0-* folder)")
 
 
+FILE_SUFFIXES = (".png", ".jpg", ".json", ".onnx", ".npz", ".csv", ".md")
+
+
+def output_in(folder: str | Path, name: str) -> Path:
+    """FOLDER/NAME: `--out` names a folder in every command (this project's CLI vocabulary). A file there, or a
+    name with a file's suffix (the spelling of einet before 0.9: `--out frame.png`), is refused before any work."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise EINetError(f"--out {folder}: a file, not a folder; --out names the folder einet writes {name} into")
+    if not folder.exists() and folder.suffix.lower() in FILE_SUFFIXES:
+        raise EINetError(f"--out {folder}: a file name, but --out names a folder in every einet command (this one "
+                         f"writes {name} into it): give --out {folder.parent}")
+    return folder / name
+
+
 def add_workers_arg(parser, pool: bool = False) -> None:
     """--workers, the same option with the same default (-1) everywhere: the data pipeline's loading processes
     (einet.data.pipeline) or, with `pool`, the processes of a command's pool (synth, preprocess)."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_dataroot_args
+from .common import add_dataroot_args, output_in
 
 
 def register(sub) -> None:
@@ -12,7 +12,7 @@ def register(sub) -> None:
                                    "the 32 x 1056 LiDAR range image and the appearance-rendered range image.")
     add_dataroot_args(p)
     p.add_argument("--token", help="sample token (default: the first keyframe); an index like '#120' also works")
-    p.add_argument("--out", required=True, help="PNG to write")
+    p.add_argument("--out", required=True, help="folder to write the PNG into (OUT/<sample token>.png)")
     p.set_defaults(func=run)
 
 
@@ -21,6 +21,7 @@ def run(args) -> int:
     from ..nuscenes import NuScenesReader
     from ..report.frame_figure import frame_figure
 
+    output_in(args.out, "<sample token>.png")  # refused before the tables are read
     reader = NuScenesReader(args.dataroot, args.version)
     frames = reader.frames()
     if args.token is None:
@@ -36,5 +37,5 @@ def run(args) -> int:
         if not match:
             raise DatasetError(f"sample token {args.token!r} is not a keyframe of {reader.dataroot}/{args.version}")
         frame = match[0]
-    print(frame_figure(reader, frame, args.out))
+    print(f"written {frame_figure(reader, frame, output_in(args.out, frame.sample_token + '.png'))}")
     return 0
