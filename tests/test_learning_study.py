@@ -167,6 +167,28 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert json.loads((ws.root / "split-paper" / "manifest.json").read_text())["config"]["protocol"] == "paper"
     assert leak["floor"]["scan_context_lidar"]["paper"] > leak["floor"]["scan_context_lidar"]["strict"]
     assert (ws.run("ot", 0) / "eval-test-paper-protocol" / "results.json").is_file()
+    # Table III: the run scored zero-shot on a world of the three Singapore locations (here a micro one).
+    from dataclasses import replace
+
+    from einet.synth.presets import PRESETS
+
+    monkeypatch.setitem(PRESETS, "medium-singapore", replace(
+        PRESETS["medium-singapore"], logs_per_location=(4, 4, 4), scenes_per_location=(4, 4, 4), image_width=64,
+        image_height=36, scene_seconds=6.0, vehicles_per_km=0.0, pedestrians_per_km=0.0))
+    command = ["study", "generalisation", "--work", str(ws.root), "--models", "ot", "--seeds", "0", "--workers", "0",
+               "--quiet"]
+    assert main(command) == 0
+    zero_shot = json.loads((ws.root / "report" / "generalisation.json").read_text())
+    assert zero_shot["runs"][0]["trained"] == payload["table"][0]["ar@1"][0]
+    singapore = ["singapore-onenorth", "singapore-queenstown", "singapore-hollandvillage"]
+    assert list(zero_shot["runs"][0]["locations"]) == singapore
+    assert all(zero_shot["queries"][loc] > 0 for loc in singapore)
+    split = json.loads((ws.root / "zero-shot" / "split" / "manifest.json").read_text())
+    assert split["config"]["locations"] == singapore
+    assert "| ot | " in (ws.root / "report" / "generalisation.md").read_text()
+    stamps = {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")}
+    assert main(command) == 0
+    assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps  # reused, not scored again
 
 
 def test_attribution_swaps_what_each_model_reads_and_tabulates_the_seeds(tmp_path, capsys):

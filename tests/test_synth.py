@@ -164,3 +164,23 @@ def test_traffic_is_seen_by_the_lidar_and_leaves_the_static_world_alone(tmp_path
     changed = sum(not np.array_equal(read_lidar(quiet_reader.path(q.lidar)), read_lidar(busy_reader.path(b.lidar)))
                   for q, b in pairs)
     assert changed >= len(pairs) - 1
+
+
+def test_a_location_is_the_same_city_in_every_world_that_holds_it():
+    """Table III's world of the three Singapore locations draws each from the location's own stream: the same
+    streets as the four-location `small` world's, never boston-seaport's redrawn under another name."""
+    from einet.synth.generate import plan_world
+    from einet.synth.presets import get_preset
+
+    def buildings(city):
+        return np.array([[*b.center, *b.size] for b in city.buildings])
+
+    small = {logs[0].location: (city, logs) for city, logs in plan_world(get_preset("small"), 0)}
+    singapore = {logs[0].location: (city, logs) for city, logs in plan_world(get_preset("medium-singapore"), 0)}
+    assert list(singapore) == ["singapore-onenorth", "singapore-queenstown", "singapore-hollandvillage"]
+    for location, (city, _) in singapore.items():
+        assert np.array_equal(buildings(city), buildings(small[location][0]))
+        assert not np.array_equal(buildings(city)[:5], buildings(small["boston-seaport"][0])[:5])
+    tokens = [s.token for _, logs in singapore.values() for log in logs for s in log.scenes]
+    boston = {s.token for log in small["boston-seaport"][1] for s in log.scenes}
+    assert len(set(tokens)) == len(tokens) == 80 and not boston & set(tokens)

@@ -31,6 +31,17 @@ def test_the_verdicts_read_the_table_the_curve_and_the_runtime():
     assert rows["self-supervised"] == "inside the seed spread"  # AdaFusion above LCPR at N = 2
     assert rows["runtime"] == "holds"  # the transform is slower, but is not one of the five modules
     assert rows["generalisation"] == "not measured"
+    locations = ("singapore-onenorth", "singapore-queenstown")
+
+    def zero_shot(scores):  # model -> per-seed AR@1 on each unseen location
+        return {"summary": {m: {"trained": {"per_seed": [0.0]}, **{loc: {"per_seed": v, "mean": sum(v) / len(v)}
+                                                                   for loc in locations}} for m, v in scores.items()}}
+
+    ranked_zero_shot = zero_shot({"einet": [70, 72], "lcpr": [60, 61], "adafusion": [50, 52]})
+    row = verdicts(paper_order, curves, runtime, ranked_zero_shot)[4]
+    assert row["verdict"] == "holds" and "SON: einet 71.0, lcpr 60.5, adafusion 51.0" in row["measured"]
+    lcpr_first = zero_shot({"einet": [40, 41], "lcpr": [60, 61], "adafusion": [50, 52]})
+    assert verdicts(paper_order, curves, runtime, lcpr_first)[4]["verdict"] == "fails"
     swapped = table({**{m: v for m, v in zip(ranked, [[30, 31]] + [[90 - 5 * i, 91 - 5 * i] for i in range(1, 7)])}})
     rows = {r["claim"].split(" (")[0]: r["verdict"] for r in verdicts(swapped, None, None)}
     assert rows["EINet above every baseline"] == "fails" and rows["supervised ranking"] == "fails"

@@ -22,7 +22,7 @@ FILE_SUFFIXES = (".png", ".jpg", ".json", ".onnx", ".npz", ".csv", ".md")
 
 def output_in(folder: str | Path, name: str) -> Path:
     """FOLDER/NAME: `--out` names a folder in every command (this project's CLI vocabulary). A file there, or a
-    name with a file's suffix (the spelling of einet before 0.9: `--out frame.png`), is refused before any work."""
+    name with a file's suffix (`--out frame.png`, as some commands once took it), is refused before any work."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise EINetError(f"--out {folder}: a file, not a folder; --out names the folder einet writes {name} into")

@@ -87,7 +87,7 @@ def _register_probes(cmds, schedules: dict) -> None:
     a.set_defaults(func=run_attribution)
 
 
-def _trained_runs_args(p, schedules: dict) -> None:
+def _trained_runs_args(p, schedules) -> None:
     """--work, --models, --seeds and --out of a command that reads the study's trained runs into a report."""
     _work_arg(p)
     p.add_argument("--models", type=comma_list(unique=True), default=tuple(schedules), metavar="A,B,...",
@@ -120,11 +120,24 @@ def _register_readings(cmds, schedules: dict) -> None:
     add_workers_arg(pr)
     pr.set_defaults(func=run_protocol)
 
+    ge = cmds.add_parser("generalisation", help="trained runs scored zero-shot on the three Singapore locations "
+                                                "(Table III)",
+                         description="Each trained run of the learning study (trained on the medium world's "
+                                     "boston-seaport) and the training-free floor scored, without training there, on "
+                                     "the strict split of the medium-singapore world (singapore-onenorth, "
+                                     "-queenstown, -hollandvillage; generated into WORK/zero-shot on first use). "
+                                     "Writes OUT/generalisation.{json,md}.")
+    _trained_runs_args(ge, ("adafusion", "lcpr", "einet", "einet_plus"))  # the paper's Table III rows
+    add_workers_arg(ge, pool=True)
+    ge.add_argument("--quiet", action="store_true", help="no progress bars")
+    ge.set_defaults(func=run_generalisation)
+
     v = cmds.add_parser("verdict", help="the paper's claims against the committed results: holds, fails, or "
                                         "inside the seed spread",
                         description="Reads RESULTS/learning.json (Table I, Table II), "
-                                    "RESULTS/learning-self-supervised.json (Fig. 3) and RESULTS/einet_runtime.json "
-                                    "(benchmarks/einet_runtime.py's result: Table IV); prints the verdict table and "
+                                    "RESULTS/learning-self-supervised.json (Fig. 3), RESULTS/generalisation.json "
+                                    "(Table III) and RESULTS/einet_runtime.json (benchmarks/einet_runtime.py's result: "
+                                    "Table IV); prints the verdict table and "
                                     "writes RESULTS/verdict.md. A result not there leaves its claims 'not measured'.")
     v.add_argument("--results", type=Path, default=Path("docs/results"), help="folder of the study's results "
                                                                                "(default: docs/results)")
@@ -255,6 +268,21 @@ def run_protocol(args) -> int:
     return 0
 
 
+def run_generalisation(args) -> int:
+    from ..experiments.learning.generalisation import generalisation_scores, markdown
+    from ..experiments.learning.workspace import LearningWorkspace
+    from ..io import write_bytes, write_json
+
+    out = args.out or args.work / "report"
+    payload = generalisation_scores(LearningWorkspace(args.work), args.models, args.seeds, args.workers,
+                                    not args.quiet)
+    text = markdown(payload)
+    write_json(out / "generalisation.json", payload)
+    write_bytes(out / "generalisation.md", text.encode())
+    print(text + f"\nwritten {out / 'generalisation.json'}, {out / 'generalisation.md'}")
+    return 0
+
+
 def run_verdict(args) -> int:
     from ..experiments.learning.verdict import markdown, verdicts
     from ..io import read_json, write_bytes
@@ -263,7 +291,8 @@ def run_verdict(args) -> int:
         return read_json(path, "study result") if path.is_file() else None
 
     rows = verdicts(found(args.results / "learning.json"), found(args.results / "learning-self-supervised.json"),
-                    found(args.runtime or args.results / "einet_runtime.json"))
+                    found(args.runtime or args.results / "einet_runtime.json"),
+                    found(args.results / "generalisation.json"))
     text = markdown(rows)
     write_bytes(args.results / "verdict.md", text.encode())
     print(text + f"\nwritten {args.results / 'verdict.md'}")

@@ -13,10 +13,12 @@ def register(sub) -> None:
                                    "many dates and sensed by six cameras and a 32-beam LiDAR, written in the "
                                    "nuScenes layout. Same preset and seed give the same bytes; an existing "
                                    "identical world in --out is reused.")
-    p.add_argument("--out", required=True, help="dataroot to write")
-    p.add_argument("--preset", default="tiny", choices=["tiny", "small", "medium"],
+    p.add_argument("--out", required=True, help="folder to write the dataset into (its dataroot)")
+    p.add_argument("--preset", default="tiny", choices=["tiny", "small", "medium", "medium-singapore"],
                    help="tiny: one location, for tests; small: four locations, the demo's data; medium: boston-seaport "
-                        "with 48 logs, 96 scenes and traffic, the learning study's data (default: tiny)")
+                        "with 48 logs, 96 scenes and traffic, the learning study's data; medium-singapore: the three "
+                        "Singapore locations at medium's density (80 scenes), the study's zero-shot generalisation "
+                        "(Table III) (default: tiny)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--metadata-only", action="store_true", help="write the tables and maps only, no sensor files")
     p.add_argument("--scale", choices=["preset", "trainval"], default="preset",

@@ -47,11 +47,13 @@ def _content_hash(split: Path) -> str | None:
         return None
 
 
-def run_scores(run: Run, epoch: int, data: tuple, ev: Evaluation, out: Path, known: dict | None = None) -> dict:
-    """A run's checkpoint of `epoch` on `data` = (dataroot, version, split), reused while current."""
+def run_scores(run: Run, epoch: int, data: tuple, ev: Evaluation, out: Path, known: dict | None = None,
+               cache: Path | None = None) -> dict:
+    """A run's checkpoint of `epoch` on `data` = (dataroot, version, split), reused while current; frames from
+    `cache` (default: the run's own, which must hold the split's frames)."""
     dataroot, version, split = data
     old = reusable(out, split, ev.ns, {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch)})
-    return old if old is not None else evaluate_run(run.path, split, dataroot, version, ev, epoch, out, known)
+    return old if old is not None else evaluate_run(run.path, split, dataroot, version, ev, epoch, out, known, cache)
 
 
 def model_scores(make_model, name: str, source: FrameSource, split: Path, ev: Evaluation, out: Path,

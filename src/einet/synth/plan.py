@@ -32,6 +32,13 @@ def make_token(seed: int, *parts) -> str:
     return hashlib.blake2b((f"{seed}/" + "/".join(map(str, parts))).encode(), digest_size=16).hexdigest()
 
 
+def location_stream(location: str) -> int:
+    """The number that keys a location's random draws and tokens: its place in nuScenes' location list, not in
+    the preset's, so that a location is the same city in every world that holds it (a world of the three
+    Singapore locations never redraws boston-seaport's streets as one of them)."""
+    return LOCATIONS.index(location)
+
+
 def rng_for(seed: int, *parts: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, *parts]))
 
@@ -49,7 +56,7 @@ class LogPlan:
     token: str
     logfile: str
     location: str
-    location_index: int
+    location_index: int  # in the preset's locations
     log_index: int
     date: str  # local date, as log.date_captured
     start_us: int  # UTC microseconds at the log's start
@@ -57,6 +64,10 @@ class LogPlan:
     lighting: Lighting
     trajectory: Trajectory
     scenes: list[ScenePlan]
+
+    @property
+    def stream(self) -> int:
+        return location_stream(self.location)
 
     def timestamp_us(self, offset_s) -> np.ndarray:
         return self.start_us + np.round(np.asarray(offset_s) * 1e6).astype(np.int64)
@@ -75,22 +86,23 @@ def log_days(n_logs: int, span_days: int, rng: np.random.Generator) -> np.ndarra
 
 
 def location_city(preset: WorldPreset, seed: int, location_index: int) -> City:
-    return build_city(preset.city, rng_for(seed, 1, location_index))
+    return build_city(preset.city, rng_for(seed, 1, location_stream(preset.locations[location_index])))
 
 
 def plan_location(preset: WorldPreset, seed: int, location_index: int, city: City,
                   first_scene_number: int) -> list[LogPlan]:
     location = preset.locations[location_index]
+    stream = location_stream(location)
     start_day, utc_offset, vehicle = _LOCATION_CLOCK[location]
     n_logs = preset.logs_per_location[location_index]
-    rng = rng_for(seed, 2, location_index)
+    rng = rng_for(seed, 2, stream)
     days = log_days(n_logs, preset.span_days, rng)
     # A stream of its own: the conditions change no other draw (routes, parked cars, traffic stay the same).
     conditions = assign_conditions(n_logs, {"night": preset.night_share, "rain": preset.rain_share},
-                                   rng_for(seed, 7, location_index))
+                                   rng_for(seed, 7, stream))
     logs, scene_number = [], first_scene_number
     for k in range(n_logs):
-        log_rng = rng_for(seed, 3, location_index, k)
+        log_rng = rng_for(seed, 3, stream, k)
         hour = float(log_rng.uniform(7.0, 18.5))
         if conditions[k] == "night":
             hour = night_hour(hour)
@@ -105,11 +117,11 @@ def plan_location(preset: WorldPreset, seed: int, location_index: int, city: Cit
         scenes = []
         for s in range(n_scenes):
             offsets = s * period + 0.5 + np.arange(preset.keyframes_per_scene) / preset.keyframe_hz
-            tokens = [make_token(seed, "sample", location_index, k, s, i) for i in range(len(offsets))]
-            scenes.append(ScenePlan(make_token(seed, "scene", location_index, k, s), f"scene-{scene_number:04d}",
+            tokens = [make_token(seed, "sample", stream, k, s, i) for i in range(len(offsets))]
+            scenes.append(ScenePlan(make_token(seed, "scene", stream, k, s), f"scene-{scene_number:04d}",
                                     offsets, tokens))
             scene_number += 1
-        logs.append(LogPlan(make_token(seed, "log", location_index, k), logfile, location, location_index, k,
+        logs.append(LogPlan(make_token(seed, "log", stream, k), logfile, location, location_index, k,
                             f"{local:%Y-%m-%d}", start_us, float(local.timetuple().tm_yday),
                             Lighting.random(log_rng, hour, conditions[k]), trajectory, scenes))
     return logs

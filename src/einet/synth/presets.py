@@ -1,4 +1,5 @@
-"""Sizes of the synthetic world: `tiny` for tests, `small` for the demo, `trainval` for scale tests."""
+"""Sizes of the synthetic world: `tiny` for tests, `small` for the demo, `medium` (and `medium-singapore` for
+zero-shot generalisation) for the learning study, `trainval` for scale tests."""
 
 from __future__ import annotations
 
@@ -51,6 +52,13 @@ PRESETS: dict[str, WorldPreset] = {
     "medium": WorldPreset("medium", ("boston-seaport",), (48,), (96,),
                           CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),
                           image_width=192, image_height=108, vehicles_per_km=8.0, pedestrians_per_km=15.0),
+    # Table III's zero-shot locations beside `medium`: the three Singapore locations at medium's density, traffic
+    # and image size, their scenes in nuScenes' proportions scaled as medium scales boston-seaport's (170, 110 and
+    # 102 of v1.0-trainval's scenes, x0.2, two scenes per log). Each location is the same city as in every other
+    # world (plan.location_stream), and boston-seaport's own world stays byte for byte what it was.
+    "medium-singapore": WorldPreset("medium-singapore", LOCATIONS[1:], (17, 12, 11), (34, 24, 22),
+                                    CityConfig(blocks_x=3, blocks_y=3, districts=("repeat", "mixed", "uniform")),
+                                    image_width=192, image_height=108, vehicles_per_km=8.0, pedestrians_per_km=15.0),
     # nuScenes v1.0-trainval proportions: 850 scenes in 68 logs, about 34k keyframes (metadata only).
     "trainval": WorldPreset("trainval", LOCATIONS, (37, 14, 9, 8), (468, 170, 110, 102),
                             CityConfig(blocks_x=8, blocks_y=8)),

@@ -25,14 +25,14 @@ JPEG_QUALITY = 92
 
 def log_scene(city, seed: int, log: LogPlan) -> RayScene:
     """The city plus this log's parked cars, which differ from log to log."""
-    return RayScene.of_city(city, parked_cars(city, rng_for(seed, 4, log.location_index, log.log_index)))
+    return RayScene.of_city(city, parked_cars(city, rng_for(seed, 4, log.stream, log.log_index)))
 
 
 def log_road_users(preset: WorldPreset, city, seed: int, log: LogPlan) -> RoadUsers | None:
     """This log's moving vehicles and pedestrians (None where the preset has no traffic)."""
     if not (preset.vehicles_per_km or preset.pedestrians_per_km):
         return None
-    return road_users(city, rng_for(seed, 6, log.location_index, log.log_index), preset.vehicles_per_km,
+    return road_users(city, rng_for(seed, 6, log.stream, log.log_index), preset.vehicles_per_km,
                       preset.pedestrians_per_km)
 
 
@@ -46,7 +46,7 @@ def render_log(preset: WorldPreset, seed: int, city, log: LogPlan, dataroot, on_
     lamps = street_lamps(city) if lighting.lamps else None
     rays = 0
     for n, kf in enumerate(log_keyframes(log)):
-        rng = rng_for(seed, 5, log.location_index, log.log_index, n)
+        rng = rng_for(seed, 5, log.stream, log.log_index, n)
         lidar_pose = sensor_to_global(kf, LIDAR)
         movers, boxes = None, []  # where they are at the LiDAR's time (the cameras' lie within ~25 ms of it)
         if users is not None:
@@ -59,7 +59,7 @@ def render_log(preset: WorldPreset, seed: int, city, log: LogPlan, dataroot, on_
         images = render_cameras(scene, city, cameras, (preset.image_width, preset.image_height), lighting,
                                 log.day_of_year, rng, Moment(movers, lights))
         if lighting.wet:
-            images = [wet_lens(img, rng_for(seed, 8, log.location_index, log.log_index, kf.scene_index, c))
+            images = [wet_lens(img, rng_for(seed, 8, log.stream, log.log_index, kf.scene_index, c))
                       if c in wet_cameras(seed, log, kf.scene_index) else img for c, img in enumerate(images)]
         for ch, img in zip(CAMERAS, images):
             buf = io.BytesIO()
@@ -74,7 +74,7 @@ def render_log(preset: WorldPreset, seed: int, city, log: LogPlan, dataroot, on_
 def wet_cameras(seed: int, log: LogPlan, scene_index: int) -> set[int]:
     """The cameras (indices into CAMERAS) with water on their lens in a rain scene: one to three, drawn per
     scene (drops stay put for a scene's 20 s)."""
-    rng = rng_for(seed, 8, log.location_index, log.log_index, scene_index)
+    rng = rng_for(seed, 8, log.stream, log.log_index, scene_index)
     return set(rng.choice(len(CAMERAS), int(rng.integers(1, 4)), replace=False).tolist())
 
 

@@ -72,6 +72,12 @@ VARIANTS = {
                        "branch_dropout": {"appearance": 0.3}},
         "polar_lr": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES,
                      "lr_scale": {"camera": 0.1, "appearance_path": 0.1}},
+        # The gate at 30x the learning rate (few night tuples reach it: at 1x it barely moves in 480 steps), alone
+        # and with the appearance branch dropped: the two levers that came closest at night, made faster.
+        "polar_gate_fast": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "fusion_gate": True,
+                            "lr_scale": {"gate": 30.0}},
+        "polar_gate_fast_drop": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "fusion_gate": True,
+                                 "lr_scale": {"gate": 30.0}, "branch_dropout": {"appearance": 0.3}},
     }.items()},
 }
 # A row whose schedule starts as another's continues from that row's last checkpoint instead of training the

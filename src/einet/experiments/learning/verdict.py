@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...nuscenes.schema import LOCATION_ABBR
+
 # The paper's figures (Explicit Interaction for Fusion-Based Place Recognition, Tables I-IV, BS split).
 PAPER_TABLE1 = {"netvlad": 73.98, "mrnetvlad": 75.31, "ot": 74.67, "cvtnet": 79.20, "adafusion": 80.90,
                 "lcpr": 85.63, "einet": 91.40}
@@ -57,7 +59,22 @@ def curve_verdict(payload: dict | None, chain: list[str]) -> tuple[str, str]:
     return worst, ", ".join(f"{m} AR@1 {rows[m][:, 0].mean():.1f} AR@25 {rows[m][:, -1].mean():.1f}" for m in chain)
 
 
-def verdicts(supervised: dict | None, self_supervised: dict | None, runtime: dict | None) -> list[dict]:
+def generalisation_verdict(payload: dict | None, chain: list[str]) -> tuple[str, str]:
+    """Table III: each neighbouring pair of `chain` ordered on every unseen location (per-seed AR@1)."""
+    if payload is None or not set(chain) <= set(payload["summary"]):
+        return "not measured", ""
+    locations = [loc for loc in next(iter(payload["summary"].values())) if loc != "trained"]
+    verdicts = [_pairs({m: payload["summary"][m][loc]["per_seed"] for m in chain}, chain)[0] for loc in locations]
+    worst = "fails" if "fails" in verdicts else "inside the seed spread" if "inside the seed spread" in verdicts \
+        else "holds"
+    summary = payload["summary"]
+    measured = "; ".join(f"{LOCATION_ABBR[loc].upper()}: "
+                         + ", ".join(f"{m} {summary[m][loc]['mean']:.1f}" for m in chain) for loc in locations)
+    return worst, measured
+
+
+def verdicts(supervised: dict | None, self_supervised: dict | None, runtime: dict | None,
+             generalisation: dict | None = None) -> list[dict]:
     """One row per claim: the claim, the paper's figures, what was measured, the verdict."""
     ar1 = _ar1(supervised)
     table1 = sorted(PAPER_TABLE1, key=lambda m: -PAPER_TABLE1[m])
@@ -80,8 +97,9 @@ def verdicts(supervised: dict | None, self_supervised: dict | None, runtime: dic
     rows.append({"claim": "ablation (Table II): EINet > EINet-rC > EINet-rL",
                  "paper": ", ".join(f"{m} {v:.1f}" for m, v in PAPER_ABLATION.items()), "measured": measured,
                  "verdict": verdict})
-    rows.append({"claim": "generalisation (Table III)", "paper": PAPER_GENERALISATION,
-                 "measured": "", "verdict": "not measured"})
+    verdict, measured = generalisation_verdict(generalisation, fusion)
+    rows.append({"claim": "generalisation (Table III): EINet > LCPR > AdaFusion on every unseen location",
+                 "paper": PAPER_GENERALISATION, "measured": measured, "verdict": verdict})
     rows.append(runtime_row(runtime))
     return rows
 

@@ -10,6 +10,9 @@ resolution, the runs and the scores, each made once and reused.
     WORK/runs-self-supervised/, WORK/floor-self-supervised/   the same, trained and scored on the
                                      self-supervised split (scores at AR@1..25, Fig. 3's curve)
     WORK/init/<model>-seed<s>/       a model's scores at its initialisation
+    WORK/split-paper, WORK/floor-paper         the paper protocol's split and floor (`einet study protocol`)
+    WORK/zero-shot/                  the three Singapore locations' world, split, caches and floor (Table III,
+                                     `einet study generalisation`)
 """
 
 from __future__ import annotations

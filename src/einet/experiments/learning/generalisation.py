@@ -1,0 +1,140 @@
+"""Zero-shot generalisation (the paper's Table III, `einet study generalisation`): the study's runs, trained on
+boston-seaport, scored on the three Singapore locations without any training there.
+
+    WORK/zero-shot/world           the `medium-singapore` world (the same cities every world of them holds)
+    WORK/zero-shot/split           NUSC-PR supervised, strict protocol, the three locations: each location's own
+                                   database (frames before its date threshold) and test queries; no tuple of it
+                                   is ever trained on
+    WORK/zero-shot/cache-<W>x<H>   its frames, at the resolution of each run's own cache
+    WORK/zero-shot/floor/<name>    the training-free descriptors' scores
+    RUN/eval-test-zero-shot        a run's last checkpoint's scores there (reused while the weights are the same)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ...benchmark import SplitConfig
+from ...errors import EINetError
+from ...evaluate.run import Evaluation
+from ...models import create_model
+from ...nuscenes import NuScenesReader
+from ...nuscenes.schema import LOCATION_ABBR
+from ...preprocess.cache import CacheConfig, load_cache_manifest
+from ...preprocess.run import preprocess
+from ...runs import RunData
+from ...synth import generate
+from ..scores import model_scores, run_scores
+from ..workspace import ensure_split
+from .attribution import scored_run
+from .config import FLOOR, NS, VERSION
+from .runs import floor_scores, recall
+from .workspace import LearningWorkspace
+
+WORLD = "medium-singapore"
+LOCATIONS = ("singapore-onenorth", "singapore-queenstown", "singapore-hollandvillage")
+CONDITIONS = ("day", "night", "rain")
+
+
+def zero_shot_root(ws: LearningWorkspace) -> Path:
+    return ws.root / "zero-shot"
+
+
+def zero_shot_split(ws: LearningWorkspace, caches: list[Path], workers: int = -1, progress: bool = True
+                    ) -> tuple[Path, dict[Path, Path]]:
+    """(WORK/zero-shot/split, {a run's cache: the zero-shot cache of the same config}), each made on first use."""
+    root = zero_shot_root(ws)
+    world = root / "world"
+    generate(world, WORLD, seed=0, workers=workers, progress=progress)
+    split = ensure_split(NuScenesReader(world, VERSION), str(world), VERSION,
+                         SplitConfig(protocol="strict", locations=LOCATIONS), root / "split")
+    mine = {}
+    for cache in dict.fromkeys(caches):
+        cfg = CacheConfig.from_manifest(load_cache_manifest(cache), cache)
+        mine[cache] = root / cfg.folder_name()
+        preprocess(world, VERSION, split, mine[cache], cfg, workers=workers, progress=progress)
+    return split, mine
+
+
+def location_scores(result: dict) -> dict:
+    """{location: {"ar@1", "by_condition": {condition: AR@1 or None}}} of a zero-shot result."""
+    out = {}
+    for location in LOCATIONS:
+        found = result["locations"][location]
+        if not found.get("queries"):
+            raise EINetError(f"zero-shot split: {location} has no test queries ({found.get('note', '')})")
+        by = found.get("by_condition", {})
+        out[location] = {"ar@1": float(found["recall_at"]["1"]),
+                         "by_condition": {c: float(by[c]["recall_at"]["1"]) if by.get(c, {}).get("queries") else None
+                                          for c in CONDITIONS}}
+    return out
+
+
+def generalisation_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...],
+                          workers: int = -1, progress: bool = True) -> dict:
+    """{"runs": [{model, seed, trained (boston-seaport test AR@1), locations}], "floor": {name: {trained,
+    locations}}, "summary": {model: {location: {mean, std}}}, "queries": {location: test queries}}."""
+    runs = [(name, seed, *scored_run(ws, name, seed)) for name in models for seed in seeds]
+    own = ws.cache()
+    split, caches = zero_shot_split(ws, [Path(run.info()["cache"]) for _, _, run, _, _ in runs] + [own], workers,
+                                    progress)
+    world = zero_shot_root(ws) / "world"
+    ev = Evaluation("test", LOCATIONS, ns=NS, figure=False, workers=workers)
+    rows = []
+    for name, seed, run, epoch, clean in runs:
+        result = run_scores(run, epoch, (world, VERSION, split), ev, run.eval_dir("test-zero-shot"),
+                            cache=caches[Path(run.info()["cache"])])
+        rows.append({"model": name, "seed": seed, "trained": recall(clean, 1), "locations": location_scores(result)})
+    source = RunData(world, VERSION, split, caches[own]).frames()
+    floor, queries = {}, {}
+    for name in FLOOR:
+        result = model_scores(lambda name=name: create_model(name), name, source, split, ev,
+                              zero_shot_root(ws) / "floor" / name)
+        floor[name] = {"trained": recall(floor_scores(ws, name)["test"], 1), "locations": location_scores(result)}
+        queries = {loc: int(result["locations"][loc]["queries"]) for loc in LOCATIONS}
+    summary = {}
+    for name in models:
+        mine = [r for r in rows if r["model"] == name]
+        summary[name] = {"trained": _mean_std([r["trained"] for r in mine]),
+                         **{loc: _mean_std([r["locations"][loc]["ar@1"] for r in mine]) for loc in LOCATIONS}}
+    return {"seeds": list(seeds), "world": WORLD, "runs": rows, "floor": floor, "summary": summary,
+            "queries": queries}
+
+
+def _mean_std(values: list[float]) -> dict:
+    return {"mean": float(np.mean(values)), "std": float(np.std(values)), "per_seed": [float(v) for v in values]}
+
+
+def markdown(payload: dict) -> str:
+    """Table III's layout: the training location's test AR@1, then each unseen location's."""
+    short = {loc: LOCATION_ABBR[loc].upper() for loc in LOCATIONS}
+    header = ["method", "BS (trained)", *(f"{short[loc]} ({payload['queries'][loc]} queries)" for loc in LOCATIONS)]
+    lines = [f"Test AR@1 (%), trained on boston-seaport (the `medium` world), zero-shot on the `{payload['world']}` "
+             f"world's locations (strict protocol); mean ± std over seeds {payload['seeds']}", "",
+             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for name, s in payload["summary"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{s[k]['mean']:.1f} ± {s[k]['std']:.1f}"
+                                                  for k in ("trained", *LOCATIONS)) + " |")
+    for name, f in payload["floor"].items():
+        lines.append(f"| {name} (training-free) | {f['trained']:.1f} | "
+                     + " | ".join(f"{f['locations'][loc]['ar@1']:.1f}" for loc in LOCATIONS) + " |")
+    lines += ["", "AR@1 by condition (day / night / rain) on the unseen locations, mean over seeds:", "",
+              "| method | " + " | ".join(short.values()) + " |", "|---|" + "---|" * len(LOCATIONS)]
+    for name in payload["summary"]:
+        mine = [r["locations"] for r in payload["runs"] if r["model"] == name]
+        lines.append(f"| {name} | " + " | ".join(_conditions([m[loc]["by_condition"] for m in mine])
+                                                 for loc in LOCATIONS) + " |")
+    for name, f in payload["floor"].items():
+        lines.append(f"| {name} | " + " | ".join(_conditions([f["locations"][loc]["by_condition"]])
+                                                 for loc in LOCATIONS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _conditions(per_seed: list[dict]) -> str:
+    cells = []
+    for c in CONDITIONS:
+        values = [p[c] for p in per_seed if p[c] is not None]
+        cells.append(f"{np.mean(values):.1f}" if values else "-")
+    return " / ".join(cells)
