@@ -229,7 +229,7 @@ def test_attribution_reports_of_two_calls_join_model_by_model():
     assert joined(payload(first["runs"][:1], (0,)), second) == second  # other seeds: no join
 
 
-def test_stored_scores_are_found_whether_the_split_is_named_relative_or_absolute(tmp_path, monkeypatch):
+def test_stored_scores_are_found_by_the_splits_content_however_its_path_is_spelled(tmp_path, monkeypatch):
     import hashlib
 
     from einet.benchmark.files import FORMAT
@@ -248,6 +248,11 @@ def test_stored_scores_are_found_whether_the_split_is_named_relative_or_absolute
     assert reusable(out, "work/split", (1,), {"epoch": 3}) == result
     assert reusable(out, "work/split", (1,), {"epoch": 4}) is None  # other weights
     assert reusable(out, "other/split", (1,), {"epoch": 3}) is None
+    # Stored with a path relative to one folder, read from another (a study run from a git worktree).
+    (out / "results.json").write_text(json.dumps({**result, "split": "work/split"}))
+    monkeypatch.chdir(split)
+    assert reusable(out, ".", (1,), {"epoch": 3})["epoch"] == 3
+    monkeypatch.chdir(tmp_path)
     (out / "results.json").write_text(json.dumps({**result, "split_sha256": "0" * 64}))
     assert reusable(out, "work/split", (1,), {"epoch": 3}) is None  # the split was rebuilt in place since
 

@@ -1,7 +1,7 @@
 """Scores reused from disk only while they are current: one rule for every experiment and study.
 
-An evaluation folder's results.json is reused when it was made on the same split, for the same N of AR@N, by
-the same weights: for a run, the checkpoint's epoch and the sha256 of its weights file (a run continued or
+An evaluation folder's results.json is reused when it was made on the same split (its content hash), for the
+same N of AR@N, by the same weights: for a run, the checkpoint's epoch and the sha256 of its weights file (a run continued or
 retrained since scores anew); for an untrained or training-free model, the models' source code and the seed
 (nothing is trained there, so a changed descriptor would otherwise keep its old scores).
 """
@@ -32,9 +32,9 @@ def reusable(out: Path, split: Path, ns, identity: dict) -> dict | None:
         first = next(iter(old.get("locations", {}).values()), {})
         same_ns = list(first.get("recall_at", {})) == [str(n) for n in ns]
         current = all(old.get(k) == v for k, v in msgspec.json.decode(msgspec.json.encode(identity)).items())
-        same_split = Path(old.get("split", "")).resolve() == Path(split).resolve()  # relative or absolute alike
-        # ... and the same content: a split rebuilt in place (new data, another config) makes old scores stale.
-        same_split = same_split and old.get("split_sha256") == _content_hash(split)
+        # The split's content, not its path: a split rebuilt in place (new data, another config) makes old scores
+        # stale, and the same split reached by another path (relative to another folder, moved) keeps them.
+        same_split = old.get("split_sha256") == _content_hash(split)
     except (msgspec.DecodeError, AttributeError, TypeError):
         return None  # truncated or of another shape: scored again (and rewritten), as if it were not there
     return old if same_split and same_ns and current else None
