@@ -144,6 +144,11 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert {p.name for p in (tmp_path / "report").iterdir()} == {"learning.json", "learning.md", "learning.png"}
     assert payload["machine"]["cpu_capability"] in {"DEFAULT", "AVX2", "AVX512", "NO AVX", "ZVECTOR", "VSX"}
     ws = LearningWorkspace(tmp_path / "work")
+    from einet.runs import Run
+
+    # Trained once (the last epoch not validated in the loop): its validation, scored after, completes the log.
+    last = Run(ws.run("ot", 0)).log()[-1]
+    assert last["epoch"] == "2" and float(last["val_ar@1"]) == curves["ot"][0]["val_ar1"][-1]
     stamps = {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")}
     again = run_learning(tmp_path / "work", tmp_path / "report", cfg, progress=False)
     assert again["table"][0]["ar@1"] == payload["table"][0]["ar@1"]

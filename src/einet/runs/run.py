@@ -149,7 +149,18 @@ class Run:
         """Add a row to log.csv, rewritten atomically (a few rows: one per epoch): the header grows to cover
         every row's keys (an epoch without validation has fewer), and a link planted at log.csv is replaced,
         never written through."""
-        rows = [*self.log(), {k: str(v) for k, v in row.items()}]
+        self._write_log([*self.log(), {k: str(v) for k, v in row.items()}])
+
+    def complete_last_row(self, values: dict) -> None:
+        """Fill columns of log.csv's last row: its epoch's validation when it was scored after training (a
+        study's policy, `TrainConfig.validate_last=False`), so that the whole curve is read from the log."""
+        rows = self.log()
+        if not rows:
+            raise EINetError(f"{self.path / 'log.csv'}: no epoch logged yet, nothing to complete")
+        rows[-1].update({k: str(v) for k, v in values.items()})
+        self._write_log(rows)
+
+    def _write_log(self, rows: list[dict]) -> None:
         header = list(dict.fromkeys(k for r in rows for k in r))
         with atomic_path(self.path / "log.csv") as tmp, open(tmp, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=header, restval="")
@@ -194,11 +205,11 @@ class Run:
         shutil.rmtree(tmp.path, ignore_errors=True)
         shutil.copytree(self.path / "checkpoints", tmp.path / "checkpoints")
         shutil.copyfile(self.path / "run.json", tmp.path / "run.json")
-        rows = self.log()
+        rows = self.log()  # read as a table einet wrote (a link or a damaged log is refused)
+        if rows:
+            tmp._write_log(rows)
         if rows and last_row:
-            rows[-1].update({k: str(v) for k, v in last_row.items()})
-        for row in rows:
-            tmp.append_log(row)
+            tmp.complete_last_row(last_row)
         tmp.path.rename(dest)
         return Run(dest)
 

@@ -63,13 +63,15 @@ def train_row(ws: LearningWorkspace, r: Row, seed: int, progress: bool = True) -
 
 def final_scores(run: Run, ws: LearningWorkspace) -> dict:
     """{"test", "val"} results of the run's last checkpoint (RUN/eval-test, RUN/eval-val; the validation
-    reuses the test pass's database descriptors); "test" alone where the split has no validation queries
-    (the self-supervised scheme's)."""
+    reuses the test pass's database descriptors, and its AR@N completes the log's last row); "test" alone where
+    the split has no validation queries (the self-supervised scheme's)."""
     epoch, scores = run.latest_epoch(), {}
     for query_set in query_sets(ws):
         known = load_descriptors(run.eval_dir("test") / "descriptors.npz") if query_set == "val" else None
         ev = Evaluation(query_set, ns=ws.ns, figure=False)
         scores[query_set] = run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, run.eval_dir(query_set), known)
+    if "val" in scores and int(run.log()[-1]["epoch"]) == epoch:  # the last epoch's validation, into the log
+        run.complete_last_row({f"val_ar@{n}": recall(scores["val"], n) for n in NS})
     return scores
 
 
@@ -108,9 +110,8 @@ def one_run(ws: LearningWorkspace, name: str, seed: int, progress: bool = True) 
     log = run.log()
     steps = r.schedule["steps_per_epoch"]
     return {"model": name, "seed": seed, "steps": [int(e["epoch"]) * steps for e in log],
-            # The validation curve: every epoch's but the last from the log, the last from final_scores (none in a
-            # split without validation queries).
-            "val_ar1": [float(e["val_ar@1"]) for e in log[:-1]] + [recall(scores["val"], 1)] if "val" in scores else [],
+            # The validation curve, from the log alone (none in a split without validation queries).
+            "val_ar1": [float(e["val_ar@1"]) for e in log] if "val" in scores else [],
             "test": scores["test"],
             "train_minutes": sum(float(e["seconds"]) for e in log) / 60,
             "minutes_this_invocation": (time.perf_counter() - started) / 60}
