@@ -1,9 +1,9 @@
 """Scores reused from disk only while they are current: one rule for every experiment and study.
 
 An evaluation folder's results.json is reused when it was made on the same split (its content hash), for the
-same N of AR@N, by the same weights: for a run, the checkpoint's epoch and the sha256 of its weights file (a run continued or
-retrained since scores anew); for an untrained or training-free model, the models' source code and the seed
-(nothing is trained there, so a changed descriptor would otherwise keep its old scores).
+same N of AR@N, by the same weights: for a run, the checkpoint's epoch and the sha256 of its weights file (a
+run continued or retrained since scores anew); for an untrained or training-free model, the models' source
+code and the seed (nothing is trained there, so a changed descriptor would otherwise keep its old scores).
 """
 
 from __future__ import annotations
