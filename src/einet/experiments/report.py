@@ -22,7 +22,7 @@ from ..nuscenes.schema import LOCATION_ABBR
 from ..report.runtime import PAPER_MS, module_times
 from ..runs import to_device
 from .config import ExperimentConfig
-from .runs import model_scores, run_scores, trained_run
+from .runs import score_model, score_run, trained_run
 from .tables import cell, curve_figure, recall, write_table
 from .workspace import Workspace, prepare
 
@@ -53,10 +53,10 @@ def table1(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
     results = {}
     for model in cfg.table1:
         trained = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
-        results[model] = run_scores(ws, trained, ws.supervised, NS, [loc])
+        results[model] = score_run(ws, trained, ws.supervised, NS, [loc])
     for model in cfg.untrained:
-        results[f"{model} (untrained)"] = model_scores(ws, cfg, model, ws.supervised, NS, [loc], True)
-    floor = {m: model_scores(ws, cfg, m, ws.supervised, NS, [loc]) for m in cfg.floor_models()}
+        results[f"{model} (untrained)"] = score_model(ws, cfg, model, ws.supervised, NS, [loc], True)
+    floor = {m: score_model(ws, cfg, m, ws.supervised, NS, [loc]) for m in cfg.floor_models()}
     rows = _recall_rows(results, loc)
     if floor:
         rows += [["*training-free floor*", "", "", "", "", ""]] + _recall_rows(floor, loc)
@@ -75,7 +75,7 @@ def figure3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, 
     curves, results = {}, {}
     for model in cfg.fig3:
         trained = trained_run(ws, cfg, model, "self-supervised", ws.self_supervised, progress)
-        results[model] = run_scores(ws, trained, ws.self_supervised, ns, [loc])
+        results[model] = score_run(ws, trained, ws.self_supervised, ns, [loc])
         curves[model] = [recall(results[model], loc, n) for n in ns]
     title = f"Fig. 3: self-supervised, {loc}, {cfg.protocol} protocol, {cfg.preset_note()}"
     curve_figure(curves, title, ws.root / "fig3.png")
@@ -93,7 +93,7 @@ def table2(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
     results = {}
     for model in cfg.table2:
         trained = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
-        results[model] = run_scores(ws, trained, ws.supervised, NS, [cfg.train_location])
+        results[model] = score_run(ws, trained, ws.supervised, NS, [cfg.train_location])
     notes = [_setting(cfg, "supervised"), "einet_rl: no depth supervision (lambda_d = 0); einet_rc: no "
              "appearance rendering (the LiDAR branch reads the range only)"]
     md = write_table(ws.root, "table2", f"Table II: ablation on {cfg.train_location} (AR@N, %)",
@@ -107,7 +107,7 @@ def table3(ws: Workspace, cfg: ExperimentConfig, progress: bool) -> tuple[str, d
     results = {}
     for model in cfg.table3 if others else ():
         trained = trained_run(ws, cfg, model, "supervised", ws.supervised, progress)
-        results[model] = run_scores(ws, trained, ws.supervised, NS, others)
+        results[model] = score_run(ws, trained, ws.supervised, NS, others)
     header = ["Method"] + [f"{LOCATION_ABBR[loc].upper()} AR@{n}" for loc in others for n in (1, 5)]
     rows = [[m] + [cell(recall(r, loc, n)) for loc in others for n in (1, 5)] for m, r in results.items()]
     notes = [_setting(cfg, "supervised") + "; tested on each other location's test queries against its own "

@@ -52,7 +52,7 @@ def _tag(split: Path, query_set: str, locations) -> str:
     return "-".join([split.name, query_set, *(LOCATION_ABBR[loc] for loc in locations)])
 
 
-def run_scores(ws: Workspace, trained: tuple[Path, int], split: Path, ns, locations, query_set: str = "test") -> dict:
+def score_run(ws: Workspace, trained: tuple[Path, int], split: Path, ns, locations, query_set: str = "test") -> dict:
     """Scores of a run on the queries of `locations`."""
     run, epoch = Run(trained[0]), trained[1]
     ev = Evaluation(query_set, tuple(locations), tuple(ns), figure=False)
@@ -60,7 +60,7 @@ def run_scores(ws: Workspace, trained: tuple[Path, int], split: Path, ns, locati
     return scores.run_scores(run, epoch, (ws.dataroot, ws.version, split), ev, out)
 
 
-def model_scores(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, ns, locations,
+def score_model(ws: Workspace, cfg: ExperimentConfig, model: str, split: Path, ns, locations,
                  untrained: bool = False, query_set: str = "test") -> dict:
     """A training-free model, or a learned one at its initialisation (as training would start it)."""
     name = f"{model} (untrained)" if untrained else model
