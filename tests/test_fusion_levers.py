@@ -137,4 +137,7 @@ def test_the_attribution_table_scores_each_branch_alone():
     text = markdown(table)
     header = text.splitlines()[2]
     assert header.endswith("| range alone | appearance alone | polar alone |")
-    assert "55.0 [55.0, 55.0]" in text
+    assert "55.0 [55.0, 55.0]" in text and "Gated models" not in text
+    gates = [{"night": {"range": 1.0, "appearance": 0.4 + 0.2 * s, "polar": 1.5}} for s in (0, 1)]
+    text = markdown(payload([{**r, "gate": g} for r, g in zip(rows, gates)], (0, 1)))
+    assert "| plus_polar | night | range 1.00, appearance 0.50, polar 1.50 |" in text

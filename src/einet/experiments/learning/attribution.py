@@ -14,14 +14,16 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import torch
 
 from ...benchmark.evaluate import load_descriptors
+from ...benchmark.files import load_set
 from ...errors import EINetError
 from ...evaluate.run import Evaluation, evaluate_model
 from ...evaluate.swap import check_swaps
 from ...runs import Run, RunData
 from ..scores import reusable, run_scores
-from .config import VERSION
+from .config import LOCATION, VERSION
 from .runs import recall
 from .workspace import LearningWorkspace
 
@@ -77,8 +79,11 @@ def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1
         ev = Evaluation("test", ns=ws.ns, swap=keys, figure=False, workers=workers)
         out = run.eval_dir("test-swap-" + "+".join(keys).replace(":", "_"))
         swapped[column] = recall(run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, out, known), 1)
-    return {"model": name, "seed": seed, "clean": recall(clean, 1), "swapped": swapped,
-            "branches": {b: branch_alone(ws, run, epoch, b) for b in branches(model)}}
+    row = {"model": name, "seed": seed, "clean": recall(clean, 1), "swapped": swapped,
+           "branches": {b: branch_alone(ws, run, epoch, b) for b in branches(model)}}
+    if getattr(model, "gate", None) is not None:
+        row["gate"] = gate_by_condition(ws, run, model)
+    return row
 
 
 def branches(model) -> tuple[str, ...]:
@@ -98,6 +103,20 @@ def branch_alone(ws: LearningWorkspace, run: Run, epoch: int, branch: str) -> fl
         result = evaluate_model(model, f"{run.info()['model']} ({branch} alone)", source(ws, run),
                                 ws.split, out, Evaluation("test", ns=ws.ns, figure=False), info=identity)
     return recall(result, 1)
+
+
+def gate_by_condition(ws: LearningWorkspace, run: Run, model) -> dict[str, dict[str, float]]:
+    """A gated model's mean weight of each branch over the test queries of each condition: what its gate
+    learnt (a night frame should turn its appearance branch down)."""
+    test = load_set(ws.split, LOCATION, "test")
+    frames, found = source(ws, run), {}
+    model.eval()
+    with torch.no_grad():
+        for start in range(0, len(test.tokens), 64):
+            weights = model.gate(frames.batch_for(model, test.tokens[start:start + 64])["images"])
+            for condition, w in zip(test.conditions[start:start + 64], weights):
+                found.setdefault(condition, []).append(w)
+    return {c: dict(zip(model.cfg.branches, torch.stack(w).mean(0).tolist())) for c, w in sorted(found.items())}
 
 
 def source(ws: LearningWorkspace, run: Run):
@@ -124,6 +143,9 @@ def payload(runs: list[dict], seeds) -> dict:
                    **{f"{b} alone": [r["branches"][b] for r in mine] for b in mine[0].get("branches", {})}}
         summary[m] = {c: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
                       for c, v in columns.items()}
+        if "gate" in mine[0]:  # the mean over seeds of each branch's weight by condition
+            summary[m]["gate"] = {c: {b: float(np.mean([r["gate"][c][b] for r in mine])) for b in weights}
+                                  for c, weights in mine[0]["gate"].items()}
     return {"seeds": list(seeds), "swaps": {c: list(k) for c, k in SWAPS.items()}, "runs": runs, "summary": summary}
 
 
@@ -142,6 +164,7 @@ def markdown(payload: dict) -> str:
     """Test AR@1 clean and with each input swapped: mean [min, max] over the seeds."""
     alone = [c for c in dict.fromkeys(c for cells in payload["summary"].values() for c in cells)
              if c.endswith(" alone")]
+    gated = {m: cells["gate"] for m, cells in payload["summary"].items() if "gate" in cells}
     columns = ["clean", *payload["swaps"], *alone]
     lines = [f"Modality attribution: test AR@1 (%) with one input of every query taken from a frame at least "
              f"100 m away, mean [min, max] over seeds {payload['seeds']}; - where the model does not read it; "
@@ -151,4 +174,9 @@ def markdown(payload: dict) -> str:
         lines.append(f"| {model} | " + " | ".join(
             f"{cells[c]['mean']:.1f} [{cells[c]['min']:.1f}, {cells[c]['max']:.1f}]" if c in cells else "-"
             for c in columns) + " |")
+    if gated:
+        lines += ["", "Gated models: the mean weight of each branch over the test queries of each condition "
+                  "(1 at initialisation), mean over seeds", "", "| model | condition | weights |", "|---|---|---|"]
+        lines += [f"| {m} | {c} | " + ", ".join(f"{b} {w:.2f}" for b, w in weights.items()) + " |"
+                  for m, gate in gated.items() for c, weights in gate.items()]
     return "\n".join(lines) + "\n"
