@@ -104,7 +104,9 @@ def generalisation_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds:
 
 
 def _mean_std(values: list[float]) -> dict:
-    return {"mean": float(np.mean(values)), "std": float(np.std(values)), "per_seed": [float(v) for v in values]}
+    """Mean, the sample standard deviation (as the study's tables give it) and the values."""
+    std = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+    return {"mean": float(np.mean(values)), "std": std, "per_seed": [float(v) for v in values]}
 
 
 def markdown(payload: dict) -> str:
