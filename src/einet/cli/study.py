@@ -1,4 +1,5 @@
-"""`einet study learning|init|camera-depth|loss-scale|figures`: the research studies behind docs/learning.md."""
+"""`einet study learning|attribution|protocol|generalisation|logs|verdict|init|camera-depth|loss-scale|figures`:
+the research studies behind docs/learning.md."""
 
 from __future__ import annotations
 

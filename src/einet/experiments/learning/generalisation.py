@@ -1,7 +1,7 @@
 """Zero-shot generalisation (the paper's Table III, `einet study generalisation`): the study's runs, trained on
 boston-seaport, scored on the three Singapore locations without any training there.
 
-    WORK/zero-shot/world           the `medium-singapore` world (the same cities every world of them holds)
+    WORK/zero-shot/world           the `medium-singapore` world (each location the city it is in every world)
     WORK/zero-shot/split           NUSC-PR supervised, strict protocol, the three locations: each location's own
                                    database (frames before its date threshold) and test queries; no tuple of it
                                    is ever trained on
@@ -75,7 +75,8 @@ def location_scores(result: dict) -> dict:
 def generalisation_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...],
                           workers: int = -1, progress: bool = True) -> dict:
     """{"runs": [{model, seed, trained (boston-seaport test AR@1), locations}], "floor": {name: {trained,
-    locations}}, "summary": {model: {location: {mean, std}}}, "queries": {location: test queries}}."""
+    locations}}, "summary": {model: {"trained" or location: {mean, std, per_seed}}}, "queries": {location: test
+    queries}}."""
     runs = [(name, seed, *scored_run(ws, name, seed)) for name in models for seed in seeds]
     own = ws.cache()
     split, caches = zero_shot_split(ws, [Path(run.info()["cache"]) for _, _, run, _, _ in runs] + [own], workers,
