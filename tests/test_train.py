@@ -105,8 +105,8 @@ def test_evaluate_a_run_end_to_end(inputs, tmp_path, capsys):
     assert ar == sorted(ar) and 0 <= ar[0] and ar[-1] <= 100 and r["queries"] > 0
     # The exported descriptors evaluate to the same numbers through `einet benchmark evaluate`.
     assert main(["benchmark", "evaluate", "--split", str(strict), "--descriptors", str(out / "descriptors.npz"),
-                 "--out", str(tmp_path / "again.json")]) == 0
-    again = json.loads((tmp_path / "again.json").read_text())["locations"]["boston-seaport"]
+                 "--out", str(tmp_path / "again")]) == 0
+    again = json.loads((tmp_path / "again" / "results.json").read_text())["locations"]["boston-seaport"]
     assert np.allclose([again["recall_at"][n] for n in ("1", "5", "10", "20")], ar)
     # --out keeps another evaluation (here of the same epoch) beside the default folder.
     assert main(["evaluate", "--dataroot", str(world), "--run", str(tmp_path / "run"), "--split", str(strict),

@@ -35,14 +35,15 @@ def run(args) -> int:
     from ..benchmark.evaluate import markdown_table
     from ..evaluate.run import Evaluation, evaluate_run
     from ..evaluate.swap import parse_swaps
-    from ..runs import Run
+    from ..runs import Run, RunData
 
     swaps = parse_swaps(args.swap)
     ev = Evaluation(args.query_set, degrade=args.degrade, swap=swaps, workers=args.workers)  # bad items refused
     tag = "-" + args.degrade.replace(",", "+").replace(":", "") if args.degrade else ""
     tag += "-swap-" + "+".join(swaps).replace(":", "_") if swaps else ""
     out = args.out or Run(args.run).eval_dir(f"{args.query_set}{tag}")
-    result = evaluate_run(args.run, args.split, args.dataroot, args.version, ev, args.epoch, out=out)
+    data = RunData(args.dataroot, args.version, args.split, Run(args.run).trained_cache())
+    result = evaluate_run(args.run, data, ev, args.epoch, out=out)
     print(markdown_table(result))
     print(f"\nwritten {out}/")
     return 0

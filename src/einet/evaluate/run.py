@@ -17,7 +17,6 @@ from ..benchmark.evaluate import evaluate_split, markdown_table
 from ..benchmark.files import load_manifest, load_set
 from ..benchmark.metrics import DEFAULT_NS
 from ..data import FrameSource
-from ..errors import EINetError
 from ..io import check_output, write_bytes, write_json, writer_lock
 from ..runs import Run, RunData, describe
 from ..spec import request_for
@@ -101,19 +100,14 @@ def evaluate_model(model, name: str, source: FrameSource, split: str | Path, out
     return result
 
 
-def evaluate_run(run: str | Path, split: str | Path, dataroot: str | Path, version: str | None,
-                 ev: Evaluation = Evaluation(), epoch: int | None = None, out: str | Path | None = None,
-                 known: dict | None = None, cache: str | Path | None = None) -> dict:
-    """A run's checkpoint (the latest by default) on a split; writes to OUT (default RUN/eval-<query set>).
-    `known`: descriptors of this checkpoint to reuse (describe_split). Frames come from the run's own cache, or
-    from `cache` (another dataroot's frames, preprocessed with the same settings: the model refuses others)."""
+def evaluate_run(run: str | Path, data: RunData, ev: Evaluation = Evaluation(), epoch: int | None = None,
+                 out: str | Path | None = None, known: dict | None = None) -> dict:
+    """A run's checkpoint (the latest by default) on `data`'s split; writes to OUT (default RUN/eval-<query
+    set>). `data.cache` is the run's own (`Run.trained_cache`) or another dataroot's, preprocessed with the same
+    settings (the model refuses others). `known`: descriptors of this checkpoint to reuse (describe_split)."""
     run = Run(run)
     model, epoch = run.load_model(epoch)
     info = run.info()
-    if cache is None and not Path(info["cache"]).is_dir():
-        raise EINetError(f"{run.path}: the cache it was trained from, {info['cache']}, is not there (moved or "
-                         "deleted); preprocess the split into that folder again (the run itself is fine)")
-    source = RunData(dataroot, version, split, cache or info["cache"]).frames()
-    return evaluate_model(model, info["model"], source, split, out or run.eval_dir(ev.query_set), ev,
+    return evaluate_model(model, info["model"], data.frames(), data.split, out or run.eval_dir(ev.query_set), ev,
                           info={"run": str(run.path), "epoch": epoch, "preset": info["preset"],
                                 "weights_sha256": run.weights_sha256(epoch)}, known=known)

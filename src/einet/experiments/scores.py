@@ -18,7 +18,7 @@ from ..data import FrameSource
 from ..errors import EINetError
 from ..evaluate.run import Evaluation, evaluate_model, evaluate_run
 from ..models import code_fingerprint
-from ..runs import Run
+from ..runs import Run, RunData
 from ..train.initialise import initialise
 
 
@@ -53,7 +53,10 @@ def run_scores(run: Run, epoch: int, data: tuple, ev: Evaluation, out: Path, kno
     `cache` (default: the run's own, which must hold the split's frames)."""
     dataroot, version, split = data
     old = reusable(out, split, ev.ns, {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch)})
-    return old if old is not None else evaluate_run(run.path, split, dataroot, version, ev, epoch, out, known, cache)
+    if old is not None:
+        return old
+    frames = RunData(dataroot, version, split, cache or run.trained_cache())
+    return evaluate_run(run.path, frames, ev, epoch, out, known)
 
 
 def model_scores(make_model, name: str, source: FrameSource, split: Path, ev: Evaluation, out: Path,

@@ -131,6 +131,15 @@ class Run:
     def checkpoint_files(self, epoch: int) -> tuple[Path, Path]:
         return checkpoint_paths(self.path, epoch)
 
+    def trained_cache(self) -> Path:
+        """The cache the run was trained from (its frames are what the run is evaluated on by default);
+        EINetError naming it when it is not there."""
+        cache = Path(self.info()["cache"])
+        if not cache.is_dir():
+            raise EINetError(f"{self.path}: the cache it was trained from, {cache}, is not there (moved or "
+                             "deleted); preprocess the split into that folder again (the run itself is fine)")
+        return cache
+
     def weights_sha256(self, epoch: int) -> str:
         """The sha256 of the epoch's weights file: which weights made a score (experiments reuse scores by it)."""
         digest = hashlib.sha256()
