@@ -122,6 +122,13 @@ def test_the_committed_results_draw_and_tabulate(tmp_path):
     assert curve_figure(payload, tmp_path / "curves.png").stat().st_size > 10_000
     text = markdown(payload)
     assert "| ot | tiny |" in text and "handcrafted_fusion (training-free)" in text
+    from einet.experiments.learning import generalisation
+
+    results = Path(__file__).resolve().parents[1] / "docs" / "results"
+    zero_shot = json.loads((results / "generalisation.json").read_text())
+    assert generalisation.figure(zero_shot, tmp_path / "table3.png").stat().st_size > 10_000
+    table3 = generalisation.markdown(zero_shot)
+    assert all(f"| {m} | " in table3 for m in zero_shot["summary"]) and "| SON (" in table3
 
 
 @pytest.mark.slow

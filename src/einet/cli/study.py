@@ -148,7 +148,8 @@ def _register_readings(cmds, schedules: dict) -> None:
     v.set_defaults(func=run_verdict)
 
     f = cmds.add_parser("figures", help="draw the learning curves of every learning[-TAG].json in a folder",
-                        description="What `make docs` runs: RESULTS/learning[-TAG].json -> OUT/learning[-TAG].png.")
+                        description="What `make docs` runs: RESULTS/learning[-TAG].json -> OUT/learning[-TAG].png, "
+                                    "and RESULTS/generalisation.json -> OUT/generalisation.png (Table III).")
     f.add_argument("--results", type=Path, required=True, help="folder of learning[-TAG].json")
     f.add_argument("--out", type=Path, required=True, help="folder for the PNGs")
     f.set_defaults(func=run_figures)
@@ -270,7 +271,7 @@ def run_protocol(args) -> int:
 
 
 def run_generalisation(args) -> int:
-    from ..experiments.learning.generalisation import generalisation_scores, markdown
+    from ..experiments.learning.generalisation import figure, generalisation_scores, markdown
     from ..experiments.learning.workspace import LearningWorkspace
     from ..io import write_bytes, write_json
 
@@ -280,7 +281,8 @@ def run_generalisation(args) -> int:
     text = markdown(payload)
     write_json(out / "generalisation.json", payload)
     write_bytes(out / "generalisation.md", text.encode())
-    print(text + f"\nwritten {out / 'generalisation.json'}, {out / 'generalisation.md'}")
+    drawn = figure(payload, out / "generalisation.png")
+    print(text + f"\nwritten {out / 'generalisation.json'}, {out / 'generalisation.md'}, {drawn}")
     return 0
 
 
@@ -312,4 +314,10 @@ def run_figures(args) -> int:
         with shape_errors(path, "learning-study result"):
             for drawn in figures(read_json(path, "learning-study result"), args.out, path.stem):
                 print(f"written {drawn}")
+    zero_shot = args.results / "generalisation.json"
+    if zero_shot.is_file():  # Table III (einet study generalisation)
+        from ..experiments.learning.generalisation import figure
+
+        with shape_errors(zero_shot, "generalisation result"):
+            print(f"written {figure(read_json(zero_shot, 'generalisation result'), args.out / 'generalisation.png')}")
     return 0

@@ -19,6 +19,7 @@ import numpy as np
 from ...benchmark import SplitConfig
 from ...errors import EINetError
 from ...evaluate.run import Evaluation
+from ...io.figures import pyplot, save_figure
 from ...models import create_model
 from ...nuscenes import NuScenesReader
 from ...nuscenes.schema import LOCATION_ABBR
@@ -133,6 +134,35 @@ def markdown(payload: dict) -> str:
         lines.append(f"| {name} | " + " | ".join(_conditions([f["locations"][loc]["by_condition"]])
                                                  for loc in LOCATIONS) + " |")
     return "\n".join(lines) + "\n"
+
+
+def figure(payload: dict, out: Path) -> Path:
+    """Table III as grouped bars: each method's test AR@1 on the training location and on each unseen one (the
+    mean over seeds, the whiskers its min and max), the training-free rows hatched."""
+    plt = pyplot()
+    columns = ["trained", *LOCATIONS]
+    labels = ["BS (trained)", *(LOCATION_ABBR[loc].upper() for loc in LOCATIONS)]
+    rows = [(name, [s[c]["mean"] for c in columns], [s[c]["per_seed"] for c in columns], False)
+            for name, s in payload["summary"].items()]
+    rows += [(f"{name} (training-free)", [f["trained"], *(f["locations"][loc]["ar@1"] for loc in LOCATIONS)], None,
+              True) for name, f in payload["floor"].items()]
+    fig, ax = plt.subplots(figsize=(9, 4))
+    width = 0.8 / len(rows)
+    for i, (name, means, seeds, free) in enumerate(rows):
+        x = np.arange(len(columns)) + (i - (len(rows) - 1) / 2) * width
+        err = None if seeds is None else [[m - min(s) for m, s in zip(means, seeds)],
+                                          [max(s) - m for m, s in zip(means, seeds)]]
+        ax.bar(x, means, width, yerr=err, capsize=2, label=name, hatch="//" if free else None,
+               edgecolor="white" if free else None)
+    ax.set_xticks(np.arange(len(columns)), labels)
+    ax.set_ylabel("test AR@1 (%)")
+    ax.set_ylim(0, 100)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title(f"Table III: trained on boston-seaport, zero-shot on the {payload['world']} world "
+                 f"(whiskers: min-max over seeds {payload['seeds']})", fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, out)
 
 
 def _conditions(per_seed: list[dict]) -> str:
