@@ -179,6 +179,9 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert json.loads((ws.root / "split-paper" / "manifest.json").read_text())["config"]["protocol"] == "paper"
     assert leak["floor"]["scan_context_lidar"]["paper"] > leak["floor"]["scan_context_lidar"]["strict"]
     assert (ws.run("ot", 0) / "eval-test-paper-protocol" / "results.json").is_file()
+    assert set(leak["runs"][0]["paper_by_condition"]) == {"day", "night", "rain"}
+    assert leak["runs"][0]["paper_by_condition"]["day"] is not None
+    assert "| paper: day / night / rain |" in (ws.root / "report" / "protocol.md").read_text()
     # Table III: the run scored zero-shot on a world of the three Singapore locations (here a micro one).
     from dataclasses import replace
 

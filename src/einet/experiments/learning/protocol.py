@@ -25,8 +25,10 @@ from ..scores import model_scores, run_scores
 from ..workspace import ensure_split
 from .attribution import scored_run
 from .config import FLOOR, LOCATION, NS, VERSION
-from .runs import floor_scores, recall
+from .runs import condition_recall, floor_scores, recall
 from .workspace import LearningWorkspace
+
+CONDITIONS = ("day", "night", "rain")
 
 
 def paper_split(ws: LearningWorkspace, caches: list[Path], workers: int = -1, progress: bool = True) -> Path:
@@ -42,8 +44,9 @@ def paper_split(ws: LearningWorkspace, caches: list[Path], workers: int = -1, pr
 
 def protocol_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1,
                     progress: bool = True) -> dict:
-    """{"runs": [{model, seed, strict, paper}], "floor": {name: {strict, paper}}, "summary": per model the mean
-    strict and paper AR@1 and their difference}."""
+    """{"runs": [{model, seed, strict, paper, paper_by_condition}], "floor": {name: {strict, paper,
+    paper_by_condition}}, "summary": per model the mean strict and paper AR@1, their difference and the paper
+    protocol's AR@1 by condition}."""
     runs = [(name, seed, *scored_run(ws, name, seed)) for name in models for seed in seeds]
     split = paper_split(ws, [Path(run.info()["cache"]) for _, _, run, _, _ in runs] + [ws.cache()], workers,
                         progress)
@@ -51,27 +54,43 @@ def protocol_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple
     rows = []
     for name, seed, run, epoch, clean in runs:
         paper = run_scores(run, epoch, (ws.world, VERSION, split), ev, run.eval_dir("test-paper-protocol"))
-        rows.append({"model": name, "seed": seed, "strict": recall(clean, 1), "paper": recall(paper, 1)})
+        rows.append({"model": name, "seed": seed, "strict": recall(clean, 1), "paper": recall(paper, 1),
+                     "paper_by_condition": by_condition(paper)})
     source = RunData(ws.world, VERSION, split, ws.cache()).frames()
     floor = {}
     for name in FLOOR:
         paper = model_scores(lambda name=name: create_model(name), name, source, split, ev,
                              ws.root / "floor-paper" / f"{name}-test")
-        floor[name] = {"strict": recall(floor_scores(ws, name)["test"], 1), "paper": recall(paper, 1)}
+        floor[name] = {"strict": recall(floor_scores(ws, name)["test"], 1), "paper": recall(paper, 1),
+                       "paper_by_condition": by_condition(paper)}
     summary = {}
     for name in models:
         mine = [r for r in rows if r["model"] == name]
         strict, paper = (float(np.mean([r[k] for r in mine])) for k in ("strict", "paper"))
-        summary[name] = {"strict": strict, "paper": paper, "leak": paper - strict}
+        conditions = {c: [r["paper_by_condition"][c] for r in mine if r["paper_by_condition"][c] is not None]
+                      for c in CONDITIONS}
+        summary[name] = {"strict": strict, "paper": paper, "leak": paper - strict,
+                         "paper_by_condition": {c: float(np.mean(v)) if v else None for c, v in conditions.items()}}
     return {"seeds": list(seeds), "runs": rows, "floor": floor, "summary": summary}
+
+
+def by_condition(result: dict) -> dict:
+    """AR@1 of a result's day, night and rain queries (None where it has none)."""
+    return {c: condition_recall(result, c) for c in CONDITIONS}
 
 
 def markdown(payload: dict) -> str:
     lines = [f"Test AR@1 (%) of the study's runs (trained on the strict protocol), mean over seeds "
              f"{payload['seeds']}, scored on the strict protocol and on the paper's (a query's own drive in the "
-             "database)", "", "| method | strict | paper protocol | leak |", "|---|---|---|---|"]
-    lines += [f"| {m} | {s['strict']:.1f} | {s['paper']:.1f} | {s['leak']:+.1f} |"
+             "database), and the paper protocol's AR@1 by condition", "",
+             "| method | strict | paper protocol | leak | paper: day / night / rain |", "|---|---|---|---|---|"]
+    lines += [f"| {m} | {s['strict']:.1f} | {s['paper']:.1f} | {s['leak']:+.1f} | {_conditions(s)} |"
               for m, s in payload["summary"].items()]
-    lines += [f"| {m} (training-free) | {s['strict']:.1f} | {s['paper']:.1f} | {s['paper'] - s['strict']:+.1f} |"
-              for m, s in payload["floor"].items()]
+    lines += [f"| {m} (training-free) | {s['strict']:.1f} | {s['paper']:.1f} | {s['paper'] - s['strict']:+.1f} | "
+              f"{_conditions(s)} |" for m, s in payload["floor"].items()]
     return "\n".join(lines) + "\n"
+
+
+def _conditions(cells: dict) -> str:
+    found = cells.get("paper_by_condition", {})
+    return " / ".join("-" if found.get(c) is None else f"{found[c]:.1f}" for c in CONDITIONS)
