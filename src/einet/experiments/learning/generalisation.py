@@ -21,7 +21,7 @@ from ...errors import EINetError
 from ...evaluate.run import Evaluation
 from ...io.figures import pyplot, save_figure
 from ...models import create_model
-from ...nuscenes import NuScenesReader
+from ...nuscenes import CONDITIONS, NuScenesReader
 from ...nuscenes.schema import LOCATION_ABBR
 from ...preprocess.cache import CacheConfig, load_cache_manifest
 from ...preprocess.run import preprocess
@@ -31,12 +31,11 @@ from ..scores import model_scores, run_scores
 from ..workspace import ensure_split
 from .attribution import scored_run
 from .config import FLOOR, NS, VERSION
-from .runs import floor_scores, recall
+from .runs import condition_recall, floor_scores, recall
 from .workspace import LearningWorkspace
 
 WORLD = "medium-singapore"
 LOCATIONS = ("singapore-onenorth", "singapore-queenstown", "singapore-hollandvillage")
-CONDITIONS = ("day", "night", "rain")
 
 
 def zero_shot_root(ws: LearningWorkspace) -> Path:
@@ -66,10 +65,8 @@ def location_scores(result: dict) -> dict:
         found = result["locations"][location]
         if not found.get("queries"):
             raise EINetError(f"zero-shot split: {location} has no test queries ({found.get('note', '')})")
-        by = found.get("by_condition", {})
         out[location] = {"ar@1": float(found["recall_at"]["1"]),
-                         "by_condition": {c: float(by[c]["recall_at"]["1"]) if by.get(c, {}).get("queries") else None
-                                          for c in CONDITIONS}}
+                         "by_condition": {c: condition_recall(result, c, location=location) for c in CONDITIONS}}
     return out
 
 
@@ -80,14 +77,14 @@ def generalisation_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds:
     queries}}."""
     runs = [(name, seed, *scored_run(ws, name, seed)) for name in models for seed in seeds]
     own = ws.cache()
-    split, caches = zero_shot_split(ws, [Path(run.info()["cache"]) for _, _, run, _, _ in runs] + [own], workers,
+    split, caches = zero_shot_split(ws, [run.trained_cache() for _, _, run, _, _ in runs] + [own], workers,
                                     progress)
     world = zero_shot_root(ws) / "world"
     ev = Evaluation("test", LOCATIONS, ns=NS, figure=False, workers=workers)
     rows = []
     for name, seed, run, epoch, clean in runs:
         result = run_scores(run, epoch, (world, VERSION, split), ev, run.eval_dir("test-zero-shot"),
-                            cache=caches[Path(run.info()["cache"])])
+                            cache=caches[run.trained_cache()])
         rows.append({"model": name, "seed": seed, "trained": recall(clean, 1), "locations": location_scores(result)})
     source = RunData(world, VERSION, split, caches[own]).frames()
     floor, queries = {}, {}

@@ -17,7 +17,7 @@ import numpy as np
 from ...benchmark import SplitConfig
 from ...evaluate.run import Evaluation
 from ...models import create_model
-from ...nuscenes import NuScenesReader
+from ...nuscenes import CONDITIONS, NuScenesReader
 from ...preprocess.cache import CacheConfig, load_cache_manifest
 from ...preprocess.run import preprocess
 from ...runs import RunData
@@ -27,8 +27,6 @@ from .attribution import scored_run
 from .config import FLOOR, LOCATION, NS, VERSION
 from .runs import condition_recall, floor_scores, recall
 from .workspace import LearningWorkspace
-
-CONDITIONS = ("day", "night", "rain")
 
 
 def paper_split(ws: LearningWorkspace, caches: list[Path], workers: int = -1, progress: bool = True) -> Path:
@@ -48,8 +46,7 @@ def protocol_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple
     paper_by_condition}}, "summary": per model the mean strict and paper AR@1, their difference and the paper
     protocol's AR@1 by condition}."""
     runs = [(name, seed, *scored_run(ws, name, seed)) for name in models for seed in seeds]
-    split = paper_split(ws, [Path(run.info()["cache"]) for _, _, run, _, _ in runs] + [ws.cache()], workers,
-                        progress)
+    split = paper_split(ws, [run.trained_cache() for _, _, run, _, _ in runs] + [ws.cache()], workers, progress)
     ev = Evaluation("test", ns=NS, figure=False, workers=workers)
     rows = []
     for name, seed, run, epoch, clean in runs:

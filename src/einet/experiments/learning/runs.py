@@ -23,10 +23,10 @@ def recall(result: dict, n: int) -> float:
     return float(result["locations"][LOCATION]["recall_at"][str(n)])
 
 
-def condition_recall(result: dict, condition: str, n: int = 1) -> float | None:
-    """AR@n of the result's queries of one condition (day, night, rain); None where it has none (or the
-    result was scored before conditions were)."""
-    found = result["locations"][LOCATION].get("by_condition", {}).get(condition)
+def condition_recall(result: dict, condition: str, n: int = 1, location: str = LOCATION) -> float | None:
+    """AR@n of the result's queries of one condition (day, night, rain) at `location` (the study's by default);
+    None where it has none (or the result was scored before conditions were)."""
+    found = result["locations"][location].get("by_condition", {}).get(condition)
     return float(found["recall_at"][str(n)]) if found and found["queries"] else None
 
 
