@@ -151,3 +151,36 @@ def test_inputs_at_the_cache_size_read_the_cached_views(source_and_tuples, micro
     assert "jpeg" not in load_record(bare, first)
     batch = other.batch([first], FrameRequest(("images", "calib"), ImageSize(64, 32)))
     assert batch["images"].shape == (1, 6, 3, 32, 64)
+
+
+def test_weighted_epoch_steps_draw_tuples_in_proportion_to_their_weights():
+    weights = np.array([4.0] + [1.0] * 9)  # tuple 0 four times as likely as each other one
+    sampler = EpochSteps(10, 13_000, seed=2, weights=weights)
+    sampler.set_epoch(1)
+    counts = np.bincount(list(sampler), minlength=10)
+    assert abs(counts[0] / counts[1:].mean() - 4) < 0.4  # binomial noise at 13,000 draws is about 0.15
+    again = EpochSteps(10, 13_000, seed=2, weights=weights)
+    again.set_epoch(1)
+    assert list(again) == list(sampler)  # seeded by (seed, epoch), as the unweighted order
+
+
+def test_condition_weights_weigh_each_tuple_by_its_querys_condition(micro_split):
+    from einet.benchmark.files import load_set
+    from einet.train.trainer import complete_tuples, tuple_weights
+
+    tuples = complete_tuples(micro_split, ())
+    assert tuple_weights(micro_split, tuples, {}) is None
+    s = load_set(micro_split, "boston-seaport", "train")
+    condition = dict(zip(s.tokens, s.conditions))
+    weights = tuple_weights(micro_split, tuples, {"night": 4.0, "rain": 2.0})
+    expected = [{"night": 4.0, "rain": 2.0}.get(condition[t[0]], 1.0) for t in tuples]
+    assert weights.tolist() == expected
+
+
+def test_bad_condition_weights_are_refused_naming_the_field():
+    from einet.errors import EINetError
+    from einet.train.config import TrainConfig
+
+    for bad in ({"dusk": 2.0}, {"night": 0.0}):
+        with pytest.raises(EINetError, match="condition_weights"):
+            TrainConfig(condition_weights=bad)

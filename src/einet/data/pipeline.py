@@ -56,10 +56,14 @@ class TupleDataset(Dataset):
 class EpochSteps(Sampler):
     """This process's steps of an epoch, as tuple indices: the epoch's order is a permutation seeded by
     (seed, epoch), `steps` long (cycling through the tuples when it is longer); rank r of `world` takes steps
-    r, r + world, ..., the remainder dropped so that every rank takes as many. `set_epoch` before each epoch."""
+    r, r + world, ..., the remainder dropped so that every rank takes as many. `set_epoch` before each epoch.
+    With `weights` (one per tuple), the epoch's steps are drawn with replacement in proportion to them instead
+    (oversampling some tuples, e.g. the night ones)."""
 
-    def __init__(self, tuples: int, steps: int, seed: int, rank: int = 0, world: int = 1):
+    def __init__(self, tuples: int, steps: int, seed: int, rank: int = 0, world: int = 1,
+                 weights: np.ndarray | None = None):
         self.tuples, self.steps, self.seed, self.rank, self.world = tuples, steps, seed, rank, world
+        self.weights = None if weights is None else np.asarray(weights, np.float64) / np.sum(weights)
         self.epoch = 1
 
     def set_epoch(self, epoch: int) -> None:
@@ -69,7 +73,11 @@ class EpochSteps(Sampler):
         return range(self.rank, self.steps - self.steps % self.world, self.world)
 
     def __iter__(self):
-        order = np.random.default_rng([self.seed, self.epoch]).permutation(self.tuples)
+        rng = np.random.default_rng([self.seed, self.epoch])
+        if self.weights is not None:
+            order = rng.choice(self.tuples, size=self.steps, p=self.weights)
+            return iter([int(order[step]) for step in self.step_numbers()])
+        order = rng.permutation(self.tuples)
         return iter([int(order[step % self.tuples]) for step in self.step_numbers()])
 
     def __len__(self) -> int:

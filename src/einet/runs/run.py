@@ -70,8 +70,13 @@ class Run:
         stored, train, overrides = self.info(), _plain(train), _plain(overrides)
         changed = [f"overrides: {stored.get('overrides', {})!r} -> {overrides!r}"] \
             if stored.get("overrides", {}) != overrides else []
-        changed += [f"{k}: {stored['train'].get(k)!r} -> {v!r}" for k, v in train.items()
-                    if k not in RESUMABLE and stored["train"].get(k) != v]
+        from ..train.config import TrainConfig  # here: training imports runs
+
+        # A setting added to TrainConfig after the run was made has its default there (it did not exist yet).
+        defaults = _plain(TrainConfig().to_dict())
+        before = {k: stored["train"].get(k, defaults.get(k)) for k in train}
+        changed += [f"{k}: {before[k]!r} -> {v!r}" for k, v in train.items()
+                    if k not in RESUMABLE and before[k] != v]
         if changed:
             raise EINetError(f"{self.path} was trained with other settings ({'; '.join(changed)}); use the same "
                              "ones, or another --out")

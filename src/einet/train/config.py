@@ -5,7 +5,7 @@ every 5 epochs, 20 epochs, the split's negatives). `resolved()` fills them in; r
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 
 from ..errors import EINetError
 from ..models.recipe import OPTIMIZERS, PAPER_COMMON, RECIPE_FIELDS
@@ -38,6 +38,9 @@ class TrainConfig:
     mine_candidates: int = 100  # mined: random far database frames ranked per step
     mine_hardest: int = 16  # mined: the negatives are drawn among this many nearest of them
     workers: int = -1  # data-loading processes; -1: one per core but the training process's (at most 8)
+    # condition -> weight of the training tuples whose query has that condition (day, night, rain; 1 for the
+    # others): {"night": 4} draws night tuples four times as often. Empty: every tuple once an epoch, in turn.
+    condition_weights: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.recipe not in RECIPES:
@@ -58,6 +61,12 @@ class TrainConfig:
             raise EINetError(f"train config: 'seed' must be >= 0, got {self.seed}")
         if self.workers < -1:
             raise EINetError(f"train config: 'workers' must be >= 0 (or -1, the default), got {self.workers}")
+        from ..nuscenes import CONDITIONS
+
+        bad = {k: v for k, v in self.condition_weights.items() if k not in CONDITIONS or not v > 0}
+        if bad:
+            raise EINetError(f"train config: 'condition_weights' takes {', '.join(CONDITIONS)} with weights > 0, "
+                             f"got {bad}")
         if self.mine_candidates < 1 or self.mine_hardest < 1:
             raise EINetError("train config: 'mine_candidates' and 'mine_hardest' must be >= 1, got "
                              f"{self.mine_candidates} and {self.mine_hardest}")

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ..benchmark.files import load_manifest, training_tuples
+from ..benchmark.files import load_manifest, load_set, training_tuples
 from ..data.pipeline import EpochSteps, TupleDataset, tuple_loader
 from ..data.sources import concat, take
 from ..errors import EINetError
@@ -60,6 +60,18 @@ def complete_tuples(split: Path, locations) -> list[list[str]]:
         raise EINetError(f"{split}: no complete training tuples (1 + {split_cfg['n_positives']} + "
                          f"{split_cfg['n_negatives']} frames)")
     return tuples
+
+
+def tuple_weights(split: Path, tuples: list[list[str]], condition_weights: dict) -> np.ndarray | None:
+    """Each tuple's weight in the epoch's draw: its query's condition's (1 where none is given); None without
+    weights (every tuple in turn)."""
+    if not condition_weights:
+        return None
+    condition = {}
+    for loc in load_manifest(split)["config"]["locations"]:
+        s = load_set(split, loc, "train")
+        condition.update(zip(s.tokens, s.conditions))
+    return np.array([float(condition_weights.get(condition[t[0]], 1.0)) for t in tuples])
 
 
 class Trainer:
@@ -138,7 +150,8 @@ class Trainer:
         negatives the workers read each tuple's query and positives, and the negatives are mined here."""
         self.net = self.dist.wrap(self.model)
         self.request = request_for(self.model, training=True)
-        self.sampler = EpochSteps(len(self.tuples), self.steps, self.cfg.seed, self.dist.rank, self.dist.world)
+        self.sampler = EpochSteps(len(self.tuples), self.steps, self.cfg.seed, self.dist.rank, self.dist.world,
+                                  tuple_weights(self.split, self.tuples, self.cfg.condition_weights))
         frames = 1 + self.positives if self.miner is not None else None
         dataset = TupleDataset(self.source, self.tuples, self.request, frames=frames)
         self.batches = tuple_loader(dataset, self.sampler, self.cfg.workers, self.dist.device)

@@ -79,6 +79,14 @@ VARIANTS = {
         "polar_gate_fast_drop": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "fusion_gate": True,
                                  "lr_scale": {"gate": 30.0}, "branch_dropout": {"appearance": 0.3}},
     }.items()},
+    # Night tuples drawn four times as often (a tenth of the training queries are at night): the gate and the
+    # branches see night as often as rain.
+    **{f"plus_{name}_night": ("einet_plus", {"fusion": "concat", **changes}, {"condition_weights": {"night": 4.0}})
+       for name, changes in {
+           "polar": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES},
+           "polar_gate_fast": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "fusion_gate": True,
+                               "lr_scale": {"gate": 30.0}},
+       }.items()},
 }
 # A row whose schedule starts as another's continues from that row's last checkpoint instead of training the
 # shared epochs again: the epochs' tuple orders and the checkpoints' RNG states make it the same training.
