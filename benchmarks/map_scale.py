@@ -66,10 +66,10 @@ def neighbour_ratio(database: np.ndarray, queries: np.ndarray) -> float:
 
 def trained_ratio() -> float | None:
     """The same ratio for trained OT descriptors of the learning study (database vs test queries)."""
-    from einet.experiments.learning.workspace import LearningWorkspace
+    from einet.experiments.workspace import Workspace
     from einet.runs import Run
 
-    found = Run(LearningWorkspace(Path("data/learning")).run("ot", 0)).eval_dir("test") / "descriptors.npz"
+    found = Run(Workspace(Path("data/learning")).run("ot", 0)).eval_dir("test") / "descriptors.npz"
     if not found.is_file():
         return None
     with np.load(found) as data:

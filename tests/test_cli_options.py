@@ -8,10 +8,8 @@ import pytest
 from einet.benchmark.config import SplitConfig
 from einet.cli import build_parser, main
 from einet.cli.benchmark import SPLIT_HELP
-from einet.cli.experiments import EXPERIMENT_HELP, RECIPE
 from einet.cli.options import config_from_args
 from einet.cli.train import TRAIN_HELP
-from einet.experiments.config import ExperimentConfig
 from einet.train.config import TrainConfig
 
 
@@ -39,10 +37,10 @@ def test_defaults_come_from_the_configs():
     assert config_from_args(TrainConfig, args, TRAIN_HELP) == TrainConfig()
     args = parse("benchmark", "build", "--dataroot", "d", "--out", "o")
     assert config_from_args(SplitConfig, args, SPLIT_HELP) == SplitConfig()
-    args = parse("experiments", "--dataroot", "d", "--out", "o")
-    base = ExperimentConfig()
-    recipe = config_from_args(TrainConfig, args, {k: TRAIN_HELP[k] for k in RECIPE}, base=base.train)
-    assert config_from_args(ExperimentConfig, args, EXPERIMENT_HELP, train=recipe) == base
+    from einet.experiments.budgets import BUDGETS
+
+    args = parse("experiments")
+    assert args.budget == "study" and args.budget in BUDGETS and args.overrides == []
 
 
 def test_lists_are_comma_separated_and_booleans_switch_both_ways():

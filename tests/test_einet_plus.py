@@ -17,7 +17,9 @@ def build(name, preset="tiny", seed=0, **overrides):
 
 @pytest.mark.parametrize("preset", ["tiny", "cpu"])
 def test_the_ablation_is_einet_and_einet_plus_adds_only_the_path(preset):
-    einet, ablation, plus = (build(n, preset) for n in ("einet", "einet_plus_ra", "einet_plus"))
+    # The path switched off (appearance_path=False) is EINet itself: no registered ablation is needed.
+    einet, plus = (build(n, preset) for n in ("einet", "einet_plus"))
+    ablation = build("einet_plus", preset, appearance_path=False)
     base = einet.state_dict()
     assert ablation.state_dict().keys() == base.keys()
     assert all(torch.equal(ablation.state_dict()[k], v) for k, v in base.items())

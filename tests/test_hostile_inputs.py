@@ -236,8 +236,9 @@ def test_option_values_that_cannot_be_right(micro_world, tables_world, split, tm
     err = error_of(["benchmark", "build", "--dataroot", tables_world, "--out", tmp_path / "s",
                     "--date-threshold", "bs=-5"], capsys)
     assert "date_thresholds" in err and "-5" in err and not (tmp_path / "s").exists()
-    err = error_of(["experiments", "--dataroot", tables_world, "--out", tmp_path / "r", "--preset", "huge"], capsys)
-    assert "not 'huge'" in err and not (tmp_path / "r").exists()  # refused before any split is written
+    err = error_of(["experiments", "--budget", "paper", "--dataroot", tables_world, "--work", tmp_path / "r",
+                    "--pretrained", "none", "--override", "colum_pool=2"], capsys)
+    assert "colum_pool" in err and not (tmp_path / "r").exists()  # refused before any split is written
 
 
 # 6. Resume bookkeeping.

@@ -111,7 +111,7 @@ def test_export_of_nan_weights_keeps_the_good_model_there(tiny_train_inputs, tmp
 
 
 def test_a_folder_holding_another_world_is_refused_not_replaced(tmp_path):
-    from einet.experiments.learning.workspace import prepare
+    from einet.experiments.workspace import Workspace, prepare
     from einet.synth import generate
     from einet.synth.generate import MANIFEST
 
@@ -120,7 +120,7 @@ def test_a_folder_holding_another_world_is_refused_not_replaced(tmp_path):
     before = (root / "world" / MANIFEST).read_bytes()
     tables = sorted(p.name for p in (root / "world" / VERSION).iterdir())
     with pytest.raises(EINetError, match="holds another synthetic world .*nothing was changed"):
-        prepare(root, world="tiny", progress=False)  # the study's own preparation, on a folder of another world
+        prepare(Workspace(root), world="tiny", progress=False)  # the experiments' own, on a folder of another world
     assert sorted(p.name for p in (root / "world" / VERSION).iterdir()) == tables
     assert (root / "world" / MANIFEST).read_bytes() == before
     generate(root / "world", "tiny", seed=3, metadata_only=True, progress=False, **MICRO)  # the same: reused
@@ -176,7 +176,7 @@ def test_evaluation_refuses_a_cache_of_other_sizes_as_training_does(tiny_train_i
 
 
 def test_duplicate_seeds_and_models_are_refused(tmp_path, capsys):
-    from einet.experiments.learning.config import LearningConfig
+    from einet.experiments.config import TableConfig
 
     for option, value in (("--seeds", "0,0"), ("--models", "ot,ot")):
         with pytest.raises(SystemExit) as stop:
@@ -184,7 +184,7 @@ def test_duplicate_seeds_and_models_are_refused(tmp_path, capsys):
         assert stop.value.code == 2 and "more than once" in capsys.readouterr().err
     for kwargs in ({"seeds": (0, 1, 0)}, {"models": ("ot", "lcpr", "ot")}):
         with pytest.raises(EINetError, match="given more than once"):
-            LearningConfig(**kwargs)
+            TableConfig(**kwargs)
     assert not (tmp_path / "w").exists()
 
 
@@ -403,7 +403,7 @@ def test_the_studies_own_files_damaged_are_one_line(tmp_path, capsys):
 POOL_SCRIPT = textwrap.dedent("""
     import os, signal, sys, time
     from einet.cli import _terminated
-    from einet.experiments.learning.run import run_in_pool
+    from einet.experiments.pool import run_in_pool
 
     def watch(parent):  # as a data loader's worker does: it exits when its parent is gone
         while os.getppid() == parent:
@@ -459,8 +459,10 @@ def _alive(pid: int) -> bool:
 
 
 def test_bad_jobs_and_split_seed_are_refused_before_any_work(micro_world, tmp_path, capsys):
-    err = error_of(["study", "learning", "--work", tmp_path / "w", "--jobs", "-2"], capsys)
-    assert "jobs -2" in err and not (tmp_path / "w").exists()
+    for command in (["study", "learning", "--work", str(tmp_path / "w")], ["demo", "--out", str(tmp_path / "w")]):
+        with pytest.raises(SystemExit) as stop:  # refused by the parser: --jobs is one option everywhere
+            main([*command, "--jobs", "-2"])
+        assert stop.value.code == 2 and "--jobs: -2" in capsys.readouterr().err and not (tmp_path / "w").exists()
     err = error_of(["benchmark", "build", "--dataroot", micro_world, "--split-seed", "-1", "--out", tmp_path / "s"],
                    capsys)
     assert "'seed' must be a whole number >= 0, got -1" in err and not (tmp_path / "s").exists()

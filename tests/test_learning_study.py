@@ -6,10 +6,12 @@ import json
 import pytest
 
 from einet.errors import EINetError
-from einet.experiments.learning.config import CACHE_SIZE, CONTINUES, NS, SCHEDULES, LearningConfig, row
-from einet.experiments.learning.report import check_targets, curve_figure, markdown
-from einet.experiments.learning.runs import continue_from
-from einet.experiments.learning.workspace import LearningWorkspace
+from einet.experiments.budgets import CACHE_SIZE, SCHEDULES
+from einet.experiments.config import TableConfig
+from einet.experiments.rows import continue_from
+from einet.experiments.table_report import check_targets, curve_figure, markdown
+from einet.experiments.variants import CONTINUES, NS, row
+from einet.experiments.workspace import Workspace
 from einet.runs import Run
 from einet.spec import ImageSize
 
@@ -58,17 +60,17 @@ def test_each_row_gets_a_cache_at_its_models_working_resolution(tmp_path):
     assert create_model("einet", preset="cpu").input_spec.image == CACHE_SIZE  # the study's cache fits EINet
     assert row("einet").cache_size == row("ot").cache_size == CACHE_SIZE
     assert row("einet_96x64").cache_size == ImageSize(96, 64)
-    assert LearningWorkspace(tmp_path).cache(ImageSize(96, 64)).name == "cache-96x64"
+    assert Workspace(tmp_path).cache(ImageSize(96, 64)).name == "cache-96x64"
 
 
 def test_the_config_names_its_axes_and_refuses_unknown_rows():
-    cfg = LearningConfig(seeds=(0, 1), models=("ot", "einet_sum"), tag="loss")
+    cfg = TableConfig(seeds=(0, 1), models=("ot", "einet_sum"), tag="loss")
     assert [r.name for r in cfg.rows] == ["ot", "einet_sum"] and cfg.name == "learning-loss"
     assert cfg.rows[1].overrides == {"depth_reduction": "sum", "reprojection_reduction": "sum"}
     with pytest.raises(EINetError, match="unknown model or variant 'einet_huge'"):
-        LearningConfig(models=("einet_huge",))
+        TableConfig(models=("einet_huge",))
     with pytest.raises(EINetError, match="at least one seed"):
-        LearningConfig(seeds=())
+        TableConfig(seeds=())
 
 
 def test_a_continued_row_shares_its_bases_schedule_up_to_the_bases_last_epoch():
@@ -90,7 +92,7 @@ def _fake_run(path, epoch: int = 2) -> Run:
 
 
 def test_continuing_forks_the_base_and_fills_its_last_validation(tmp_path):
-    ws = LearningWorkspace(tmp_path)
+    ws = Workspace(tmp_path)
     base = _fake_run(ws.run("einet_long", 0))
     dest = ws.run("einet_xlong", 0)
     dest.parent.mkdir(parents=True)
@@ -118,11 +120,11 @@ def test_the_committed_results_draw_and_tabulate(tmp_path):
     from pathlib import Path
 
     payload = json.loads((Path(__file__).resolve().parents[1] / "docs" / "results" / "learning.json").read_text())
-    assert {e["model"] for e in payload["table"]} == set(SCHEDULES)
+    assert set(SCHEDULES) <= {e["model"] for e in payload["table"]}
     assert curve_figure(payload, tmp_path / "curves.png").stat().st_size > 10_000
     text = markdown(payload)
     assert "| ot | tiny |" in text and "handcrafted_fusion (training-free)" in text
-    from einet.experiments.learning import generalisation
+    from einet.experiments import generalisation
 
     results = Path(__file__).resolve().parents[1] / "docs" / "results"
     zero_shot = json.loads((results / "generalisation.json").read_text())
@@ -136,13 +138,13 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     """The whole study on the tiny world with two-step schedules: OT, and OT continued by ot_xlong."""
     import shutil
 
-    from einet.experiments.learning import config
-    from einet.experiments.learning.run import run_learning
+    from einet.experiments import budgets, variants
+    from einet.experiments.table import run_learning
 
-    monkeypatch.setitem(config.SCHEDULES, "ot", dict(preset="tiny", epochs=2, steps_per_epoch=2, lr=1e-4, lr_step=2))
-    monkeypatch.setitem(config.VARIANTS, "ot_xlong", ("ot", {}, {"epochs": 3}))
+    monkeypatch.setitem(budgets.SCHEDULES, "ot", dict(preset="tiny", epochs=2, steps_per_epoch=2, lr=1e-4, lr_step=2))
+    monkeypatch.setitem(variants.VARIANTS, "ot_xlong", ("ot", {}, {"epochs": 3}))
     shutil.copytree(tiny_world, tmp_path / "work" / "world")  # found identical: not generated again
-    cfg = LearningConfig(seeds=(0,), models=("ot", "ot_xlong"), jobs=1, workers=0, world="tiny")
+    cfg = TableConfig(seeds=(0,), models=("ot", "ot_xlong"), jobs=1, workers=0, world="tiny")
     payload = run_learning(tmp_path / "work", tmp_path / "report", cfg, progress=False)
     assert [e["model"] for e in payload["table"]] == ["ot", "ot_xlong"]
     curves = payload["curves"]
@@ -150,7 +152,7 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert curves["ot_xlong"][0]["val_ar1"][:2] == curves["ot"][0]["val_ar1"]  # the continued row's first epochs
     assert {p.name for p in (tmp_path / "report").iterdir()} == {"learning.json", "learning.md", "learning.png"}
     assert payload["machine"]["cpu_capability"] in {"DEFAULT", "AVX2", "AVX512", "NO AVX", "ZVECTOR", "VSX"}
-    ws = LearningWorkspace(tmp_path / "work")
+    ws = Workspace(tmp_path / "work")
     from einet.runs import Run
 
     # Trained once (the last epoch not validated in the loop): its validation, scored after, completes the log.
@@ -172,8 +174,22 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert main(["study", "attribution", "--work", str(ws.root), "--models", "ot", "--seeds", "0"]) == 0
     assert json.loads((ws.root / "report" / "attribution.json").read_text()) == swaps  # the default --out: WORK/report
     assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps  # reused, not scored again
-    # The paper's protocol (a query's own drive in the database): the same run scores at least as high there.
-    assert main(["study", "protocol", "--work", str(ws.root), "--models", "ot", "--seeds", "0", "--workers", "0"]) == 0
+    # The paper's protocol (a query's own drive in the database) and Table III, by `einet experiments` at the
+    # study's budget (here reduced to OT on the tiny world): the same run scores at least as high under the
+    # paper's protocol, and is scored zero-shot on a world of the three Singapore locations (a micro one).
+    from dataclasses import replace
+
+    from einet.experiments.budgets import BUDGETS
+    from einet.synth.presets import PRESETS
+
+    monkeypatch.setitem(PRESETS, "medium-singapore", replace(
+        PRESETS["medium-singapore"], logs_per_location=(4, 4, 4), scenes_per_location=(4, 4, 4), image_width=64,
+        image_height=36, scene_seconds=6.0, vehicles_per_km=0.0, pedestrians_per_km=0.0))
+    monkeypatch.setitem(BUDGETS, "study", replace(BUDGETS["study"], world="tiny", seeds=(0,),
+                                                  rows={"I": ("ot",), "III": ("ot",), "protocol": ("ot",)}))
+    command = ["experiments", "--budget", "study", "--work", str(ws.root), "--tables", "protocol,III", "--jobs", "1",
+               "--workers", "0", "--quiet"]
+    assert main(command) == 0
     leak = json.loads((ws.root / "report" / "protocol.json").read_text())
     assert leak["runs"][0]["strict"] == payload["table"][0]["ar@1"][0]
     assert json.loads((ws.root / "split-paper" / "manifest.json").read_text())["config"]["protocol"] == "paper"
@@ -182,17 +198,6 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     assert set(leak["runs"][0]["paper_by_condition"]) == {"day", "night", "rain"}
     assert leak["runs"][0]["paper_by_condition"]["day"] is not None
     assert "| paper: day / night / rain |" in (ws.root / "report" / "protocol.md").read_text()
-    # Table III: the run scored zero-shot on a world of the three Singapore locations (here a micro one).
-    from dataclasses import replace
-
-    from einet.synth.presets import PRESETS
-
-    monkeypatch.setitem(PRESETS, "medium-singapore", replace(
-        PRESETS["medium-singapore"], logs_per_location=(4, 4, 4), scenes_per_location=(4, 4, 4), image_width=64,
-        image_height=36, scene_seconds=6.0, vehicles_per_km=0.0, pedestrians_per_km=0.0))
-    command = ["study", "generalisation", "--work", str(ws.root), "--models", "ot", "--seeds", "0", "--workers", "0",
-               "--quiet"]
-    assert main(command) == 0
     zero_shot = json.loads((ws.root / "report" / "generalisation.json").read_text())
     assert zero_shot["runs"][0]["trained"] == payload["table"][0]["ar@1"][0]
     singapore = ["singapore-onenorth", "singapore-queenstown", "singapore-hollandvillage"]
@@ -201,6 +206,7 @@ def test_the_study_runs_end_to_end_and_a_second_call_reuses_everything(tiny_worl
     split = json.loads((ws.root / "zero-shot" / "split" / "manifest.json").read_text())
     assert split["config"]["locations"] == singapore
     assert "| ot | " in (ws.root / "report" / "generalisation.md").read_text()
+    assert (ws.run("ot", 0) / "eval-test-zero-shot" / "results.json").is_file()
     stamps = {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")}
     assert main(command) == 0
     assert {p: p.stat().st_mtime_ns for p in ws.root.rglob("results.json")} == stamps  # reused, not scored again
@@ -278,14 +284,14 @@ def test_the_self_supervised_scheme_has_runs_floor_and_report_of_its_own(tiny_wo
     import shutil
 
     from einet.benchmark.files import load_manifest
-    from einet.experiments.learning import config
-    from einet.experiments.learning.run import run_learning
+    from einet.experiments import budgets
+    from einet.experiments.table import run_learning
 
-    monkeypatch.setitem(config.SCHEDULES, "ot", dict(preset="tiny", epochs=2, steps_per_epoch=2, lr=1e-4, lr_step=2))
+    monkeypatch.setitem(budgets.SCHEDULES, "ot", dict(preset="tiny", epochs=2, steps_per_epoch=2, lr=1e-4, lr_step=2))
     shutil.copytree(tiny_world, tmp_path / "work" / "world")
-    cfg = LearningConfig(seeds=(0,), models=("ot",), jobs=1, workers=0, world="tiny", scheme="self-supervised")
+    cfg = TableConfig(seeds=(0,), models=("ot",), jobs=1, workers=0, world="tiny", scheme="self-supervised")
     payload = run_learning(tmp_path / "work", tmp_path / "report", cfg, progress=False)
-    ws = LearningWorkspace(tmp_path / "work", "self-supervised")
+    ws = Workspace(tmp_path / "work", "self-supervised")
     assert load_manifest(ws.split)["config"]["scheme"] == "self-supervised"
     assert not (tmp_path / "work" / "runs").exists() and (ws.run("ot", 0) / "run.json").is_file()
     assert json.loads((ws.run("ot", 0) / "run.json").read_text())["split"] == str(ws.split.resolve())
@@ -299,7 +305,7 @@ def test_the_self_supervised_scheme_has_runs_floor_and_report_of_its_own(tiny_wo
         "learning-self-supervised.json", "learning-self-supervised.md", "learning-self-supervised-recall.png"}
     assert "Learning study (self-supervised)" in (tmp_path / "report" / "learning-self-supervised.md").read_text()
     with pytest.raises(EINetError, match="scheme"):
-        LearningConfig(scheme="unsupervised")
+        TableConfig(scheme="unsupervised")
     # AR@1 per test drive (`einet study logs`): the drives' queries weighted back give the total.
     from einet.experiments.learning.logs import descriptors_of, per_log, spread_by_condition
 
@@ -313,14 +319,3 @@ def test_the_self_supervised_scheme_has_runs_floor_and_report_of_its_own(tiny_wo
     assert sum(s["logs"] for s in spread_by_condition(rows).values()) == len(rows)
     with pytest.raises(EINetError, match="einet study learning"):
         descriptors_of(ws, "einet", 0)  # a row never trained here
-
-
-def test_every_row_and_variant_builds_its_model():
-    """A typo in a variant's overrides would otherwise surface an hour into a study."""
-    from einet.experiments.learning.config import VARIANTS
-    from einet.models import create_model
-
-    for name in [*SCHEDULES, *VARIANTS]:
-        r = row(name)
-        model = create_model(r.model, preset=r.schedule["preset"], **r.overrides)
-        assert sum(p.numel() for p in model.parameters()) > 0, name

@@ -104,12 +104,12 @@ def test_train_records_the_initialisation_and_the_resolved_recipe(tiny_train_inp
 
 def test_experiments_stop_before_any_work_without_the_weights(tiny_world, tmp_path, torch_cache, capsys):
     out = tmp_path / "report"
-    code = main(["experiments", "--dataroot", str(tiny_world), "--out", str(out), "--preset", "tiny",
+    code = main(["experiments", "--budget", "paper", "--dataroot", str(tiny_world), "--work", str(out),
                  "--pretrained", "imagenet", "--tables", "I", "--quiet"])
     assert code == 2 and "--pretrained none" in capsys.readouterr().err
     assert not out.exists() or not any(out.iterdir())
-    code = main(["experiments", "--dataroot", str(tiny_world), "--out", str(out), "--preset", "tiny",
-                 "--override", "no_such_key=1", "--tables", "I", "--quiet"])
+    code = main(["experiments", "--budget", "paper", "--dataroot", str(tiny_world), "--work", str(out),
+                 "--pretrained", "none", "--override", "no_such_key=1", "--tables", "I", "--quiet"])
     assert code == 2 and "no_such_key" in capsys.readouterr().err
 
 

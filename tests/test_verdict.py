@@ -3,7 +3,7 @@
 import json
 
 from einet.cli import main
-from einet.experiments.learning.verdict import PAPER_TABLE1, order, verdicts
+from einet.experiments.verdict import PAPER_TABLE1, order, verdicts
 
 
 def table(values: dict) -> dict:

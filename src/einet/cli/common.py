@@ -39,6 +39,14 @@ def add_workers_arg(parser, pool: bool = False) -> None:
                         help=workers_help(pool) + " (default: -1)")
 
 
+def add_jobs_arg(parser) -> None:
+    """--jobs, the same everywhere: runs trained side by side, one torch thread each (-1 one per core, as
+    --workers)."""
+    parser.add_argument("--jobs", type=worker_count, default=-1, metavar="N",
+                        help="runs trained at once, one torch thread each (-1: one per core; 0 or 1: one at a time, "
+                             "in this process; default: -1)")
+
+
 def worker_count(text: str) -> int:
     """An argparse type: -1 (the default), 0, or a bounded number of processes (einet.machine.check_workers)."""
     from ..machine import check_workers

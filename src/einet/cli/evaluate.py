@@ -39,9 +39,7 @@ def run(args) -> int:
 
     swaps = parse_swaps(args.swap)
     ev = Evaluation(args.query_set, degrade=args.degrade, swap=swaps, workers=args.workers)  # bad items refused
-    tag = "-" + args.degrade.replace(",", "+").replace(":", "") if args.degrade else ""
-    tag += "-swap-" + "+".join(swaps).replace(":", "_") if swaps else ""
-    out = args.out or Run(args.run).eval_dir(f"{args.query_set}{tag}")
+    out = args.out or Run(args.run).eval_dir(ev.folder())
     data = RunData(args.dataroot, args.version, args.split, Run(args.run).trained_cache())
     result = evaluate_run(args.run, data, ev, args.epoch, out=out)
     print(markdown_table(result))

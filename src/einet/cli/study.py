@@ -1,11 +1,12 @@
-"""`einet study learning|attribution|protocol|generalisation|logs|verdict|init|camera-depth|loss-scale|figures`:
-the research studies behind docs/learning.md."""
+"""`einet study learning|attribution|logs|verdict|init|camera-depth|loss-scale|figures`: the research studies behind
+docs/learning.md, on the experiments' machinery (the paper's tables at the study's budget are `einet experiments
+--budget study`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from .common import add_workers_arg
+from .common import add_jobs_arg, add_workers_arg
 from .options import comma_list
 
 WORK = "data/learning"
@@ -17,7 +18,8 @@ def _work_arg(p) -> None:
 
 
 def register(sub) -> None:
-    from ..experiments.learning.config import SCHEDULES, SCHEMES, VARIANTS
+    from ..experiments.budgets import SCHEDULES, SCHEMES
+    from ..experiments.variants import VARIANTS
 
     p = sub.add_parser("study", help="the learning study and its probes (docs/learning.md)",
                        description="Research studies on the `medium` synthetic world: what the models learn, "
@@ -36,9 +38,7 @@ def register(sub) -> None:
     s.add_argument("--models", type=comma_list(unique=True), default=tuple(SCHEDULES), metavar="A,B,...",
                    help=f"rows: models or variants ({', '.join(VARIANTS)}) (comma-separated; default: "
                         f"{','.join(SCHEDULES)})")
-    s.add_argument("--jobs", type=int, default=-1, metavar="N",
-                   help="runs trained at once, one torch thread each (-1: one per core; 0 or 1: one at a time, in this "
-                        "process; default: -1)")
+    add_jobs_arg(s)
     s.add_argument("--tag", default="", help="name the report learning-TAG (a comparison of variants)")
     s.add_argument("--scheme", choices=SCHEMES, default="supervised",
                    help="train on the supervised split (Table I) or the self-supervised one (Fig. 3: runs, floor and "
@@ -112,27 +112,6 @@ def _register_readings(cmds, schedules: dict) -> None:
     lg.add_argument("--out", type=Path, default=None, help="folder to write logs.json to (default: none written)")
     lg.set_defaults(func=run_logs)
 
-    pr = cmds.add_parser("protocol", help="trained runs scored under the paper's protocol too: the leak",
-                         description="Each trained run of the learning study (its last checkpoint, trained on the "
-                                     "strict protocol) and the training-free floor scored on the paper protocol's "
-                                     "split of the same world (a test query's own drive in the database). Writes "
-                                     "OUT/protocol.{json,md}.")
-    _trained_runs_args(pr, schedules)
-    add_workers_arg(pr)
-    pr.set_defaults(func=run_protocol)
-
-    ge = cmds.add_parser("generalisation", help="trained runs scored zero-shot on the three Singapore locations "
-                                                "(Table III)",
-                         description="Each trained run of the learning study (trained on the medium world's "
-                                     "boston-seaport) and the training-free floor scored, without training there, on "
-                                     "the strict split of the medium-singapore world (singapore-onenorth, "
-                                     "-queenstown, -hollandvillage; generated into WORK/zero-shot on first use). "
-                                     "Writes OUT/generalisation.{json,md}.")
-    _trained_runs_args(ge, ("adafusion", "lcpr", "einet", "einet_plus"))  # the paper's Table III rows
-    add_workers_arg(ge, pool=True)
-    ge.add_argument("--quiet", action="store_true", help="no progress bars")
-    ge.set_defaults(func=run_generalisation)
-
     v = cmds.add_parser("verdict", help="the paper's claims against the committed results: holds, fails, or "
                                         "inside the seed spread",
                         description="Reads RESULTS/learning.json (Table I, Table II), "
@@ -156,11 +135,11 @@ def _register_readings(cmds, schedules: dict) -> None:
 
 
 def run_learning(args) -> int:
-    from ..experiments.learning.config import LearningConfig
-    from ..experiments.learning.report import markdown
-    from ..experiments.learning.run import run_learning as run
+    from ..experiments.config import TableConfig
+    from ..experiments.table import run_learning as run
+    from ..experiments.table_report import markdown
 
-    cfg = LearningConfig(seeds=args.seeds, models=args.models, jobs=args.jobs, workers=args.workers, tag=args.tag,
+    cfg = TableConfig(seeds=args.seeds, models=args.models, jobs=args.jobs, workers=args.workers, tag=args.tag,
                          scheme=args.scheme)
     payload = run(args.work, args.out or args.work / "report", cfg, progress=not args.quiet)
     print(markdown(payload))
@@ -185,12 +164,13 @@ def _written(results, out: Path | None, name: str) -> None:
 
 
 def run_init(args) -> int:
-    from ..experiments.learning.config import NS
-    from ..experiments.learning.runs import init_scores
-    from ..experiments.learning.workspace import LearningWorkspace
+    from ..experiments.rows import init_scores, recall
+    from ..experiments.variants import NS, row
+    from ..experiments.workspace import Workspace
 
-    ws = LearningWorkspace(args.work)
-    results = [init_scores(ws, m, s) for m in args.models for s in args.seeds]
+    ws = Workspace(args.work)
+    results = [{"model": m, "seed": s, **{f"ar@{n}": recall(result, n) for n in NS}}
+               for m in args.models for s in args.seeds for result in [init_scores(ws, row(m), s)]]
     _table("The learning study's rows at their initialisation: test AR@N (%)",
            ["model", "seed", *[f"AR@{n}" for n in NS]],
            [[r["model"], r["seed"], *[f"{r[f'ar@{n}']:.1f}" for n in NS]] for r in results])
@@ -200,9 +180,9 @@ def run_init(args) -> int:
 
 def run_camera_depth(args) -> int:
     from ..experiments.learning.probes import camera_depth
-    from ..experiments.learning.workspace import LearningWorkspace
+    from ..experiments.workspace import Workspace
 
-    results = camera_depth(LearningWorkspace(args.work), [Path(r) for r in args.runs], args.frames)
+    results = camera_depth(Workspace(args.work), [Path(r) for r in args.runs], args.frames)
     _table(f"EINet's camera branch after training, {args.frames} validation queries",
            ["run", "warm-up steps", "depth abs rel", "camera token spread", "LiDAR token spread"],
            [[r["run"], r["warmup_steps"], f"{r['depth_abs_rel']:.3f}", f"{r['camera_token_spread']:.4f}",
@@ -213,9 +193,9 @@ def run_camera_depth(args) -> int:
 
 def run_loss_scale(args) -> int:
     from ..experiments.learning.probes import TERMS, loss_scale
-    from ..experiments.learning.workspace import LearningWorkspace
+    from ..experiments.workspace import Workspace
 
-    results = loss_scale(LearningWorkspace(args.work), args.tuples)
+    results = loss_scale(Workspace(args.work), args.tuples)
     _table(f"EINet (cpu preset, initialisation) on {args.tuples} training tuples: |grad| into the camera encoder "
            "of each weighted term, and the terms' values",
            ["reduction", *[f"|grad| {t}" for t in TERMS], "|grad| triplet -> OT-L", *[f"{t} value" for t in TERMS]],
@@ -227,13 +207,13 @@ def run_loss_scale(args) -> int:
 
 def run_attribution(args) -> int:
     from ..experiments.learning.attribution import attribution, joined, markdown
-    from ..experiments.learning.workspace import LearningWorkspace
+    from ..experiments.workspace import Workspace
     from ..io import read_json, shape_errors, write_bytes, write_json
 
     out = args.out or args.work / "report"
     report, fix = out / "attribution.json", "move it away to start a new report"
     previous = read_json(report, "attribution report", fix) if report.exists() else None
-    new = attribution(LearningWorkspace(args.work), args.models, args.seeds, args.workers, args.swaps)
+    new = attribution(Workspace(args.work), args.models, args.seeds, args.workers, args.swaps)
     with shape_errors(report, "attribution report", fix):
         payload = joined(previous, new)
     text = markdown(payload)
@@ -245,9 +225,9 @@ def run_attribution(args) -> int:
 
 def run_logs(args) -> int:
     from ..experiments.learning.logs import descriptors_of, markdown, per_log, spread_by_condition
-    from ..experiments.learning.workspace import LearningWorkspace
+    from ..experiments.workspace import Workspace
 
-    ws, results = LearningWorkspace(args.work), {}
+    ws, results = Workspace(args.work), {}
     for name in args.models:
         rows = per_log(ws, descriptors_of(ws, name, args.seed))
         results[name] = {"logs": rows, "by_condition": spread_by_condition(rows)}
@@ -256,38 +236,8 @@ def run_logs(args) -> int:
     return 0
 
 
-def run_protocol(args) -> int:
-    from ..experiments.learning.protocol import markdown, protocol_scores
-    from ..experiments.learning.workspace import LearningWorkspace
-    from ..io import write_bytes, write_json
-
-    out = args.out or args.work / "report"
-    payload = protocol_scores(LearningWorkspace(args.work), args.models, args.seeds, args.workers)
-    text = markdown(payload)
-    write_json(out / "protocol.json", payload)
-    write_bytes(out / "protocol.md", text.encode())
-    print(text + f"\nwritten {out / 'protocol.json'}, {out / 'protocol.md'}")
-    return 0
-
-
-def run_generalisation(args) -> int:
-    from ..experiments.learning.generalisation import figure, generalisation_scores, markdown
-    from ..experiments.learning.workspace import LearningWorkspace
-    from ..io import write_bytes, write_json
-
-    out = args.out or args.work / "report"
-    payload = generalisation_scores(LearningWorkspace(args.work), args.models, args.seeds, args.workers,
-                                    not args.quiet)
-    text = markdown(payload)
-    write_json(out / "generalisation.json", payload)
-    write_bytes(out / "generalisation.md", text.encode())
-    drawn = figure(payload, out / "generalisation.png")
-    print(text + f"\nwritten {out / 'generalisation.json'}, {out / 'generalisation.md'}, {drawn}")
-    return 0
-
-
 def run_verdict(args) -> int:
-    from ..experiments.learning.verdict import markdown, verdicts
+    from ..experiments.verdict import markdown, verdicts
     from ..io import read_json, write_bytes
 
     def found(path: Path):
@@ -304,7 +254,7 @@ def run_verdict(args) -> int:
 
 def run_figures(args) -> int:
     from ..errors import EINetError
-    from ..experiments.learning.report import figures
+    from ..experiments.table_report import figures
     from ..io import read_json, shape_errors
 
     found = sorted([*args.results.glob("learning.json"), *args.results.glob("learning-*.json")])
@@ -315,8 +265,8 @@ def run_figures(args) -> int:
             for drawn in figures(read_json(path, "learning-study result"), args.out, path.stem):
                 print(f"written {drawn}")
     zero_shot = args.results / "generalisation.json"
-    if zero_shot.is_file():  # Table III (einet study generalisation)
-        from ..experiments.learning.generalisation import figure
+    if zero_shot.is_file():  # Table III (einet experiments --tables III)
+        from ..experiments.generalisation import figure
 
         with shape_errors(zero_shot, "generalisation result"):
             print(f"written {figure(read_json(zero_shot, 'generalisation result'), args.out / 'generalisation.png')}")

@@ -41,6 +41,16 @@ class Evaluation:
     def __post_init__(self):
         parse_degradations(self.degrade)  # a bad item is refused before any work
 
+    def folder(self, tag: str = "") -> str:
+        """The evaluation's folder name inside a run (RUN/eval-<folder>): the query set, its degradation, its
+        swapped inputs, and `tag` (another split or setting: zero-shot, paper-protocol, branch-appearance)."""
+        parts = [self.query_set]
+        if self.degrade:
+            parts.append(self.degrade.replace(",", "+").replace(":", ""))
+        if self.swap:
+            parts.append("swap-" + "+".join(self.swap).replace(":", "_"))
+        return "-".join(parts + ([tag] if tag else []))
+
 
 def describe_split(model, source: FrameSource, split: Path, ev: Evaluation, known: dict | None = None
                    ) -> dict[str, np.ndarray]:

@@ -1,6 +1,7 @@
 """Scores reused from disk only while they are current: one rule for every experiment and study.
 
-An evaluation folder's results.json is reused when it was made on the same split (its content hash), for the
+A run's evaluations live in RUN/eval-<Evaluation.folder(tag)>; this module names them, writes them and reads
+them back. A folder's results.json is reused when it was made on the same split (its content hash), for the
 same N of AR@N, by the same weights: for a run, the checkpoint's epoch and the sha256 of its weights file (a
 run continued or retrained since scores anew); for an untrained or training-free model, the models' source
 code and the seed (nothing is trained there, so a changed descriptor would otherwise keep its old scores).
@@ -13,6 +14,7 @@ from pathlib import Path
 import msgspec
 import torch
 
+from ..benchmark.evaluate import load_descriptors
 from ..benchmark.files import load_manifest
 from ..data import FrameSource
 from ..errors import EINetError
@@ -47,16 +49,31 @@ def _content_hash(split: Path) -> str | None:
         return None
 
 
-def run_scores(run: Run, epoch: int, data: tuple, ev: Evaluation, out: Path, known: dict | None = None,
-               cache: Path | None = None) -> dict:
-    """A run's checkpoint of `epoch` on `data` = (dataroot, version, split), reused while current; frames from
-    `cache` (default: the run's own, which must hold the split's frames)."""
-    dataroot, version, split = data
-    old = reusable(out, split, ev.ns, {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch)})
+def run_identity(run: Run, epoch: int) -> dict:
+    """What makes a run's stored scores its own: the epoch and the sha256 of that checkpoint's weights."""
+    return {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch)}
+
+
+def stored_run_scores(run: Run, epoch: int, split: Path, ev: Evaluation, tag: str = "") -> dict | None:
+    """The run's stored scores of `ev` (RUN/eval-<folder>) while current, else None."""
+    return reusable(run.eval_dir(ev.folder(tag)), split, ev.ns, run_identity(run, epoch))
+
+
+def stored_descriptors(run: Run, ev: Evaluation, tag: str = "") -> dict:
+    """token -> descriptor of a stored evaluation of the run (its database too): what another query set of the
+    same checkpoint reuses instead of describing the database again."""
+    return load_descriptors(run.eval_dir(ev.folder(tag)) / "descriptors.npz")
+
+
+def run_scores(run: Run, epoch: int, data: RunData, ev: Evaluation, tag: str = "", known: dict | None = None
+               ) -> dict:
+    """A run's checkpoint of `epoch` on `data` (its cache None: the run's own, which must hold the split's
+    frames), into RUN/eval-<ev.folder(tag)>, reused while current."""
+    old = stored_run_scores(run, epoch, Path(data.split), ev, tag)
     if old is not None:
         return old
-    frames = RunData(dataroot, version, split, cache or run.trained_cache())
-    return evaluate_run(run.path, frames, ev, epoch, out, known)
+    frames = RunData(data.dataroot, data.version, data.split, data.cache or run.trained_cache())
+    return evaluate_run(run.path, frames, ev, epoch, run.eval_dir(ev.folder(tag)), known)
 
 
 def model_scores(make_model, name: str, source: FrameSource, split: Path, ev: Evaluation, out: Path,

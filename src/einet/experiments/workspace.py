@@ -1,16 +1,23 @@
-"""The folder an experiment set works in: its NUSC-PR splits and one preprocessing cache, made once.
+"""The one folder every experiment works in (`einet experiments`, `einet demo`, `einet study`): its data, its
+NUSC-PR splits, one cache per working resolution, the runs and the scores, each made once and reused.
 
-    REPORT/splits/supervised-<protocol>-<locations>   every location of the dataroot (Tables I-III; only
-                                                      the training location when Table III is not asked for)
-    REPORT/splits/self-supervised-<protocol>-<loc>    the training location (Fig. 3)
-    REPORT/cache-<W>x<H>                       frames of both, at EINet's working resolution (its preset's)
-A second run finds them and reuses them (a split is rebuilt only when its settings or the data changed;
-the cache only adds frames it lacks).
+    WORK/world                       the synthetic world of the budget (absent when --dataroot names the data)
+    WORK/split[-SCHEME][-PROTOCOL]   NUSC-PR of the training location: supervised or self-supervised (Fig. 3),
+                                     strict or paper protocol (the suffix names what is not the default)
+    WORK/cache-<W>x<H>               the frames of every split, at each row's working resolution (by token)
+    WORK/runs[-SCHEME][-PROTOCOL]/<row>/seed<s>/   an `einet train` run (`einet.runs.Run`), scored in
+                                     RUN/eval-<set> (test, val; other folders for swaps and other splits)
+    WORK/floor[-SCHEME][-PROTOCOL]/<model>-<set>/  the training-free descriptors' scores
+    WORK/init/<row>-seed<s>/         a row's model scored at its initialisation
+    WORK/zero-shot/                  Table III's locations: their world (when the budget makes one), split,
+                                     caches and floor
+A split is rebuilt only when its settings or the data changed, and then no score of the old one is reused
+(scores are keyed on the split's content hash: experiments/scores.py).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import msgspec
@@ -19,24 +26,72 @@ from ..benchmark import SplitConfig, build
 from ..benchmark.files import FORMAT
 from ..errors import EINetError
 from ..io import read_json
-from ..models.einet import einet_config
 from ..nuscenes import NuScenesReader, dataset_fingerprint
-from ..nuscenes.schema import LOCATION_ABBR, LOCATIONS
 from ..preprocess.cache import CacheConfig
 from ..preprocess.run import preprocess
+from ..runs import RunData
 from ..spec import ImageSize
-from .config import ExperimentConfig
+from ..synth import generate
+from .budgets import CACHE_SIZE, PROTOCOLS, SCHEMES
+
+VERSION = "v1.0-trainval"
+LOCATION = "boston-seaport"  # the paper trains every table's models here
 
 
 @dataclass(frozen=True)
 class Workspace:
     root: Path
-    dataroot: str
-    version: str
-    locations: tuple[str, ...]
-    supervised: Path
-    self_supervised: Path | None
-    cache: Path
+    scheme: str = "supervised"  # which split the runs train on and every score is of
+    protocol: str = "strict"
+    dataroot: Path | None = None  # the data; None: WORK/world, the synthetic world made there
+    version: str = VERSION
+    location: str = LOCATION
+
+    def __post_init__(self):
+        if self.scheme not in SCHEMES or self.protocol not in PROTOCOLS:
+            raise EINetError(f"workspace: scheme must be one of {SCHEMES} and protocol one of {PROTOCOLS}, got "
+                             f"{self.scheme!r} and {self.protocol!r}")
+        object.__setattr__(self, "root", Path(self.root))
+        object.__setattr__(self, "dataroot", Path(self.dataroot) if self.dataroot else self.root / "world")
+
+    @property
+    def split(self) -> Path:
+        return self.root / self._named("split")
+
+    @property
+    def ns(self) -> tuple[int, ...]:
+        from .variants import scored_ns
+
+        return scored_ns(self.scheme)
+
+    @property
+    def floor(self) -> Path:
+        return self.root / self._named("floor")
+
+    def _named(self, name: str) -> str:
+        return "-".join([name, *(s for s in (self.scheme, self.protocol) if s not in ("supervised", "strict"))])
+
+    def with_scheme(self, scheme: str) -> Workspace:
+        return replace(self, scheme=scheme)
+
+    def with_protocol(self, protocol: str) -> Workspace:
+        return replace(self, protocol=protocol)
+
+    def cache(self, size: ImageSize = CACHE_SIZE) -> Path:
+        return self.root / CacheConfig(size).folder_name()
+
+    def data(self, size: ImageSize = CACHE_SIZE) -> RunData:
+        return RunData(self.dataroot, self.version, self.split, self.cache(size))
+
+    def run_data(self) -> RunData:
+        """The split's data for scoring trained runs: each reads its own cache (the one it was trained from)."""
+        return RunData(self.dataroot, self.version, self.split, None)
+
+    def run(self, row: str, seed: int) -> Path:
+        return self.root / self._named("runs") / row / f"seed{seed}"
+
+    def split_config(self) -> SplitConfig:
+        return SplitConfig(scheme=self.scheme, protocol=self.protocol, locations=(self.location,))
 
 
 def ensure_split(reader: NuScenesReader, dataroot: str, version: str, cfg: SplitConfig, out: Path) -> Path:
@@ -52,29 +107,20 @@ def ensure_split(reader: NuScenesReader, dataroot: str, version: str, cfg: Split
     return out
 
 
-def prepare(dataroot: str | Path, version: str, root: str | Path, cfg: ExperimentConfig,
-            progress: bool = True) -> Workspace:
-    root, dataroot = Path(root), str(dataroot)
-    reader = NuScenesReader(dataroot, version)
-    present = tuple(loc for loc in LOCATIONS if loc in {s.location for s in reader.scenes})
-    if cfg.train_location not in present:
-        raise EINetError(f"{dataroot}/{version} has no scenes of {cfg.train_location!r} (the training location); "
-                         f"it has {list(present)}")
-    splits = root / "splits"
-    # Table III needs every location; without it the training location is enough (less to preprocess).
-    locations = present if "III" in cfg.tables else (cfg.train_location,)
-    where = "-".join(LOCATION_ABBR[loc] for loc in locations)
-    supervised = ensure_split(reader, dataroot, version, SplitConfig(protocol=cfg.protocol, locations=locations),
-                        splits / f"supervised-{cfg.protocol}-{where}")
-    self_supervised = None
-    if "fig3" in cfg.tables:
-        ss_cfg = SplitConfig(scheme="self-supervised", protocol=cfg.protocol, locations=(cfg.train_location,))
-        name = f"self-supervised-{cfg.protocol}-{LOCATION_ABBR[cfg.train_location]}"
-        self_supervised = ensure_split(reader, dataroot, version, ss_cfg, splits / name)
-    einet = einet_config(cfg.preset_of("einet"))
-    cache_cfg = CacheConfig(ImageSize(einet.image_width, einet.image_height))
-    cache = root / cache_cfg.folder_name()
-    for split in (supervised, self_supervised):
-        if split is not None:
-            preprocess(dataroot, version, split, cache, cache_cfg, workers=cfg.workers, progress=progress)
-    return Workspace(root, dataroot, version, locations, supervised, self_supervised, cache)
+def prepare(ws: Workspace, sizes=(CACHE_SIZE,), workers: int = -1, progress: bool = True,
+            world: str | None = None, world_overrides: dict | None = None) -> Workspace:
+    """The data (the synthetic `world` preset generated into WORK/world when given), the workspace's split
+    and a cache per size, each kept when already there (a cache is shared by the splits: it holds frames by
+    token)."""
+    if world is not None:
+        generate(ws.dataroot, world, seed=0, workers=workers, progress=progress, **(world_overrides or {}))
+    reader = NuScenesReader(ws.dataroot, ws.version)
+    present = sorted({s.location for s in reader.scenes})
+    if ws.location not in present:
+        raise EINetError(f"{ws.dataroot}/{ws.version} has no scenes of {ws.location!r} (the training location); "
+                         f"it has {present}")
+    ensure_split(reader, str(ws.dataroot), ws.version, ws.split_config(), ws.split)
+    for size in sorted(set(sizes), key=str):
+        preprocess(ws.dataroot, ws.version, ws.split, ws.cache(size), CacheConfig(size), workers=workers,
+                   progress=progress)
+    return ws

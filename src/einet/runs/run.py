@@ -27,7 +27,7 @@ from .checkpoint import checkpoint_paths, load_checkpoint, save_checkpoint
 RUN_FORMAT = "einet-run/2"
 # Settings a resumed run may change: more epochs, where it runs, whether it validates, how many processes
 # load the data (none changes the weights), and which recipe named the resolved values.
-RESUMABLE = ("epochs", "device", "validate", "workers", "recipe")
+RESUMABLE = ("epochs", "device", "validate", "validate_last", "workers", "recipe")
 _EPOCH = re.compile(r"epoch_(\d+)\.json")
 
 
@@ -63,17 +63,15 @@ class Run:
     def write_info(self, meta: dict) -> None:
         write_json(self.path / "run.json", {"format": RUN_FORMAT, **meta})
 
-    def check_matches(self, train: dict, overrides: dict) -> None:
+    def check_matches(self, train: dict, overrides: dict, defaults: dict | None = None) -> None:
         """Refuse to continue the run with another resolved training config (`TrainConfig.to_dict()`, which
         names the model and preset) or other model overrides, naming each difference; only the RESUMABLE
-        settings may change."""
+        settings may change. `defaults`: the config's defaults, for settings the run predates."""
         stored, train, overrides = self.info(), _plain(train), _plain(overrides)
         changed = [f"overrides: {stored.get('overrides', {})!r} -> {overrides!r}"] \
             if stored.get("overrides", {}) != overrides else []
-        from ..train.config import TrainConfig  # here: training imports runs
-
-        # A setting added to TrainConfig after the run was made has its default there (it did not exist yet).
-        defaults = _plain(TrainConfig().to_dict())
+        # A setting added to the training config after the run was made has its default (`defaults`) there.
+        defaults = _plain(defaults or {})
         before = {k: stored["train"].get(k, defaults.get(k)) for k in train}
         changed += [f"{k}: {before[k]!r} -> {v!r}" for k, v in train.items()
                     if k not in RESUMABLE and before[k] != v]

@@ -123,7 +123,7 @@ class Trainer:
             if last is None:
                 raise EINetError(f"{self.run.path}: nothing to resume (no checkpoints)")
             self.run.check_trained_on(self.split)
-            self.run.check_matches(self.cfg.to_dict(), self.overrides)
+            self.run.check_matches(self.cfg.to_dict(), self.overrides, TrainConfig().to_dict())
             self.run.drop_log_after(last)  # rows of an epoch that died before its checkpoint
             self.run.load_checkpoint(last, self.model, self.optimizer, self.scheduler)
             start = last

@@ -16,16 +16,14 @@ from dataclasses import replace
 import numpy as np
 import torch
 
-from ...benchmark.evaluate import load_descriptors
 from ...benchmark.files import load_set
 from ...errors import EINetError
 from ...evaluate.run import Evaluation, evaluate_model
 from ...evaluate.swap import check_swaps
 from ...runs import Run, RunData
-from ..scores import reusable, run_scores
-from .config import LOCATION, VERSION
-from .runs import recall
-from .workspace import LearningWorkspace
+from ..rows import recall, scored_run
+from ..scores import reusable, run_identity, run_scores, stored_descriptors
+from ..workspace import Workspace
 
 # column -> the keys swapped together
 SWAPS = {
@@ -55,30 +53,16 @@ def columns(model) -> list[str]:
     return [c for c in read if not (one_path and c == "images")]
 
 
-def scored_run(ws: LearningWorkspace, name: str, seed: int) -> tuple[Run, int, dict]:
-    """(run, its last epoch, its clean test scores); EINetError naming the command when it is not there."""
-    run = Run(ws.run(name, seed))
-    epoch = run.latest_epoch() if run.path.is_dir() else None
-    clean = None if epoch is None else reusable(run.eval_dir("test"), ws.split, ws.ns,
-                                                {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch)})
-    if clean is None:
-        raise EINetError(f"{run.path}: no scored checkpoint; run `einet study learning --work {ws.root} "
-                         f"--models {name} --seeds {seed}` first")
-    return run, epoch, clean
-
-
-def attribute_run(ws: LearningWorkspace, name: str, seed: int, workers: int = -1, only: tuple[str, ...] = ()) -> dict:
+def attribute_run(ws: Workspace, name: str, seed: int, workers: int = -1, only: tuple[str, ...] = ()) -> dict:
     """{"model", "seed", "clean": AR@1, "swapped": {column: AR@1}, "branches": {branch: AR@1 alone}} for one
     trained run; `only`: these SWAPS columns (of those the model reads), not all."""
     run, epoch, clean = scored_run(ws, name, seed)
     model, _ = run.load_model(epoch)
-    known = load_descriptors(run.eval_dir("test") / "descriptors.npz")
+    known = stored_descriptors(run, Evaluation("test", ns=ws.ns))
     swapped = {}
     for column in (c for c in columns(model) if not only or c in only):
-        keys = SWAPS[column]
-        ev = Evaluation("test", ns=ws.ns, swap=keys, figure=False, workers=workers)
-        out = run.eval_dir("test-swap-" + "+".join(keys).replace(":", "_"))
-        swapped[column] = recall(run_scores(run, epoch, (ws.world, VERSION, ws.split), ev, out, known), 1)
+        ev = Evaluation("test", ns=ws.ns, swap=SWAPS[column], figure=False, workers=workers)
+        swapped[column] = recall(run_scores(run, epoch, ws.run_data(), ev, known=known), 1)
     row = {"model": name, "seed": seed, "clean": recall(clean, 1), "swapped": swapped,
            "branches": {b: branch_alone(ws, run, epoch, b) for b in branches(model)}}
     if getattr(model, "gate", None) is not None:
@@ -92,23 +76,24 @@ def branches(model) -> tuple[str, ...]:
     return tuple(found) if len(found) > 1 else ()
 
 
-def branch_alone(ws: LearningWorkspace, run: Run, epoch: int, branch: str) -> float:
+def branch_alone(ws: Workspace, run: Run, epoch: int, branch: str) -> float:
     """Test AR@1 of one branch's descriptor of the checkpoint alone (its database described again)."""
-    identity = {"epoch": epoch, "weights_sha256": run.weights_sha256(epoch), "output_branch": branch}
-    out = run.eval_dir(f"test-branch-{branch}")
+    identity = {**run_identity(run, epoch), "output_branch": branch}
+    ev = Evaluation("test", ns=ws.ns, figure=False)
+    out = run.eval_dir(ev.folder(f"branch-{branch}"))
     result = reusable(out, ws.split, ws.ns, identity)
     if result is None:
         model, _ = run.load_model(epoch)
         model.cfg = replace(model.cfg, output_branch=branch)
         result = evaluate_model(model, f"{run.info()['model']} ({branch} alone)", source(ws, run),
-                                ws.split, out, Evaluation("test", ns=ws.ns, figure=False), info=identity)
+                                ws.split, out, ev, info=identity)
     return recall(result, 1)
 
 
-def gate_by_condition(ws: LearningWorkspace, run: Run, model) -> dict[str, dict[str, float]]:
+def gate_by_condition(ws: Workspace, run: Run, model) -> dict[str, dict[str, float]]:
     """A gated model's mean weight of each branch over the test queries of each condition: what its gate
     learnt (a night frame should turn its appearance branch down)."""
-    test = load_set(ws.split, LOCATION, "test")
+    test = load_set(ws.split, ws.location, "test")
     frames, found = source(ws, run), {}
     model.eval()
     with torch.no_grad():
@@ -119,12 +104,12 @@ def gate_by_condition(ws: LearningWorkspace, run: Run, model) -> dict[str, dict[
     return {c: dict(zip(model.cfg.branches, torch.stack(w).mean(0).tolist())) for c, w in sorted(found.items())}
 
 
-def source(ws: LearningWorkspace, run: Run):
+def source(ws: Workspace, run: Run):
     """The frames of the cache the run was trained from."""
-    return RunData(ws.world, VERSION, ws.split, run.info()["cache"]).frames()
+    return RunData(ws.dataroot, ws.version, ws.split, run.trained_cache()).frames()
 
 
-def attribution(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1,
+def attribution(ws: Workspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1,
                 only: tuple[str, ...] = ()) -> dict:
     """The payload: every run's row, and per model the mean and spread over seeds of each column."""
     unknown = sorted(set(only) - set(SWAPS))

@@ -18,11 +18,11 @@ from ...benchmark.files import load_set
 from ...benchmark.metrics import evaluate_descriptors
 from ...errors import EINetError
 from ...nuscenes import CONDITIONS, NuScenesReader
-from .config import FLOOR, LOCATION, VERSION
-from .workspace import LearningWorkspace
+from ..budgets import FLOOR
+from ..workspace import Workspace
 
 
-def descriptors_of(ws: LearningWorkspace, name: str, seed: int) -> Path:
+def descriptors_of(ws: Workspace, name: str, seed: int) -> Path:
     """The test descriptors of a training-free descriptor (WORK/floor) or of a row's run of `seed`."""
     path = ws.floor / f"{name}-test" / "descriptors.npz" if name in FLOOR else \
         ws.run(name, seed) / "eval-test" / "descriptors.npz"
@@ -31,14 +31,14 @@ def descriptors_of(ws: LearningWorkspace, name: str, seed: int) -> Path:
     return path
 
 
-def per_log(ws: LearningWorkspace, descriptors: Path) -> list[dict]:
+def per_log(ws: Workspace, descriptors: Path) -> list[dict]:
     """One row per test drive, by date: its log token, condition, date, queries and AR@1."""
     table = load_descriptors(descriptors)  # token -> descriptor
-    db, test = load_set(ws.split, LOCATION, "database"), load_set(ws.split, LOCATION, "test")
+    db, test = load_set(ws.split, ws.location, "database"), load_set(ws.split, ws.location, "test")
     missing = next((t for t in [*db.tokens, *test.tokens] if t not in table), None)
     if missing is not None:
         raise EINetError(f"{descriptors}: no descriptor of split token {missing!r} (of another split?)")
-    frames = {f.sample_token: f for f in NuScenesReader(ws.world, VERSION).frames()}
+    frames = {f.sample_token: f for f in NuScenesReader(ws.dataroot, ws.version).frames()}
     logs = [frames[t].log_token for t in test.tokens]
     # AR@1 per drive: evaluate_descriptors' per-group scores, grouped by log instead of by condition.
     result = evaluate_descriptors(np.stack([table[t] for t in db.tokens]), np.stack([table[t] for t in test.tokens]),

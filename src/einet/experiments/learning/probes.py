@@ -22,8 +22,7 @@ from ...benchmark import load_manifest, load_set, training_tuples
 from ...models import create_model
 from ...runs import Run
 from ...spec import ImageSize
-from .config import LOCATION
-from .workspace import LearningWorkspace
+from ..workspace import Workspace
 
 TERMS = ("depth", "triplet", "reprojection")
 
@@ -33,9 +32,9 @@ def token_spread(tokens: torch.Tensor) -> float:
     return float(torch.nn.functional.normalize(tokens, dim=-1).std(0).mean())
 
 
-def camera_depth(ws: LearningWorkspace, runs: list[Path], frames: int = 32) -> list[dict]:
+def camera_depth(ws: Workspace, runs: list[Path], frames: int = 32) -> list[dict]:
     """One row per trained EINet run (see the module's docstring)."""
-    val = load_set(ws.split, LOCATION, "val").tokens
+    val = load_set(ws.split, ws.location, "val").tokens
     tokens = [val[i] for i in np.random.default_rng(0).choice(len(val), min(frames, len(val)), replace=False)]
     results = []
     for path in runs:
@@ -73,7 +72,7 @@ def encoder_grad_norms(model, batch: dict, positives: int, negatives: int, seed:
     return norms
 
 
-def loss_scale(ws: LearningWorkspace, tuples: int = 8) -> dict[str, dict]:
+def loss_scale(ws: Workspace, tuples: int = 8) -> dict[str, dict]:
     """reduction ("mean", "sum") -> the mean over `tuples` training tuples of `encoder_grad_norms`."""
     split_cfg = load_manifest(ws.split)["config"]
     all_tuples = training_tuples(ws.split)

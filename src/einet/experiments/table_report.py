@@ -1,6 +1,6 @@
-"""The learning study's report: the table of test AR@N over seeds, the verdicts on its targets, the learning
-curves. Everything is computed from the payload (learning*.json), so a figure can be drawn again from a
-committed result alone (`make docs`)."""
+"""A table's report (Tables I and II, Fig. 3, a variant comparison): the table of test AR@N over seeds, the
+verdicts on its targets, the learning curves. Everything is computed from the payload (learning*.json), so a
+figure can be drawn again from a committed result alone (`make docs`)."""
 
 from __future__ import annotations
 
@@ -8,15 +8,28 @@ from pathlib import Path
 
 import numpy as np
 
-from ...io import write_bytes, write_json
-from ...nuscenes import CONDITIONS
-from ...synth import GENERATOR_VERSION
-from .config import FLOOR, LOCATION, NS, SCHEDULES, LearningConfig, scored_ns
-from .runs import condition_recall, recall
+from ..io import write_bytes, write_json
+from ..nuscenes import CONDITIONS
+from ..synth import GENERATOR_VERSION
+from .budgets import SCHEDULES
+from .config import TableConfig
+from .rows import condition_recall as _condition_recall
+from .rows import recall as _recall
+from .variants import NS, scored_ns
+from .workspace import Workspace
 
 
-def summarise(cfg: LearningConfig, done: dict, floor: dict) -> dict:
-    """The payload of a finished study: done[(row, seed)] from `one_run`, floor[name] from `floor_scores`."""
+def summarise(cfg: TableConfig, ws: Workspace, found: dict) -> dict:
+    """The payload of a finished table: found["runs"][(row, seed)] from `one_run`, found["floor"][name] from
+    `floor_scores`, found["untrained"][row] from `init_scores`."""
+    done, floor, loc = found["runs"], found["floor"], ws.location
+
+    def recall(result: dict, n: int) -> float:
+        return _recall(result, n, loc)
+
+    def condition_recall(result: dict, c: str) -> float | None:
+        return _condition_recall(result, c, location=loc)
+
     table = []
     for r in cfg.rows:
         ar = {n: [recall(done[r.name, s]["test"], n) for s in cfg.seeds] for n in NS}
@@ -29,25 +42,30 @@ def summarise(cfg: LearningConfig, done: dict, floor: dict) -> dict:
                                             for c in CONDITIONS}})
     curves = {r.name: [{k: done[r.name, s][k] for k in ("seed", "steps", "val_ar1")} for s in cfg.seeds]
               for r in cfg.rows}
-    spread, targets = check_targets(table, recall(floor["handcrafted_fusion"]["test"], 1))
-    queries = floor[FLOOR[0]]["test"]["locations"][LOCATION]
+    fusion = recall(floor["handcrafted_fusion"]["test"], 1) if "handcrafted_fusion" in floor else None
+    spread, targets = check_targets(table, fusion)
+    queries = next(iter(floor.values()))["test"]["locations"][loc] if floor else {}
     curve_ns = scored_ns(cfg.scheme)
     # Fig. 3's test AR@N against N, per row and seed (and the floor's), where the scheme scores a curve.
     recall_curves = {} if curve_ns == NS else {
         "ns": list(curve_ns),
         "rows": {r.name: [[recall(done[r.name, s]["test"], n) for n in curve_ns] for s in cfg.seeds] for r in cfg.rows},
-        "floor": {name: [recall(floor[name]["test"], n) for n in curve_ns] for name in FLOOR}}
+        "floor": {name: [recall(floor[name]["test"], n) for n in curve_ns] for name in floor}}
     extra = {"recall_curves": recall_curves} if recall_curves else {}
-    return {"seeds": list(cfg.seeds), "scheme": cfg.scheme, **extra,
+    untrained = {name: {str(n): recall(result, n) for n in NS} for name, result in found["untrained"].items()}
+    extra.update({"untrained": untrained} if untrained else {})
+    return {"seeds": list(cfg.seeds), "scheme": cfg.scheme, **extra, "budget": cfg.budget.name, "location": loc,
+            "protocol": ws.protocol,
             "schedules": {r.name: r.schedule for r in cfg.rows}, "table": table,
             "curves": curves if any(c["val_ar1"] for runs in curves.values() for c in runs) else {},
             "floor": {f"{n}/{q}": {str(k): recall(res, k) for k in NS}
                                         for n, sets in floor.items() for q, res in sets.items()},
             "floor_by_condition": {n: {c: condition_recall(sets["test"], c) for c in CONDITIONS}
                                    for n, sets in floor.items()},
-            "queries": {k: queries[k] for k in ("queries", "queries_without_ground_truth")},
+            "queries": {k: queries[k] for k in ("queries", "queries_without_ground_truth", "database") if k in queries},
             "queries_by_condition": {c: v["queries"] for c, v in queries.get("by_condition", {}).items()},
-            "world": {"preset": cfg.world, "generator": GENERATOR_VERSION},
+            "world": ({"preset": cfg.world, "generator": GENERATOR_VERSION} if cfg.world
+                      else {"dataroot": str(ws.dataroot)}),
             "spread_ar1": spread, "targets": targets}
 
 
@@ -59,12 +77,16 @@ def compared_rows(table: list[dict]) -> dict[str, dict]:
     return {m: e for m, e in picked.items() if e is not None}
 
 
-def check_targets(table: list[dict], fusion: float) -> tuple[dict, dict]:
+def check_targets(table: list[dict], fusion: float | None) -> tuple[dict, dict]:
     """The targets on the table's test AR@1 (seed spread = max - min); "not measured" where a model they
     compare is not in the table."""
     spread = {e["model"]: float(np.max(e["ar@1"]) - np.min(e["ar@1"])) for e in table}
     rows = compared_rows(table)
     mean1 = {m: float(np.mean(e["ar@1"])) for m, e in rows.items()}
+
+    def above_fusion(m: str):
+        return mean1[m] >= fusion if m in mean1 and fusion is not None else "not measured"
+
     targets = {
         # One seed has no spread to judge: "not measured", not a pass.
         "seed spread of AR@1 <= 3 points": {e["model"]: spread[e["model"]] <= 3 if len(e["ar@1"]) > 1
@@ -73,14 +95,13 @@ def check_targets(table: list[dict], fusion: float) -> tuple[dict, dict]:
                                     if {"einet", "lcpr", "ot"} <= set(mean1) else "not measured"),
         "ablation order (EINet > EINet-rC > EINet-rL)": " > ".join(rows[m]["model"] for m in sorted(
             (m for m in ("einet", "einet_rc", "einet_rl") if m in mean1), key=lambda m: -mean1[m])),
-        "EINet at or above the training-free fusion": mean1["einet"] >= fusion if "einet" in mean1 else "not measured",
+        "EINet at or above the training-free fusion": above_fusion("einet"),
         "EINet+ above LCPR and OT": (mean1["einet_plus"] > max(mean1["lcpr"], mean1["ot"])
                                      if {"einet_plus", "lcpr", "ot"} <= set(mean1) else "not measured"),
         "EINet+ seed spread of AR@1 <= 5 points": (spread[rows["einet_plus"]["model"]] <= 5
                                                    if "einet_plus" in rows and len(rows["einet_plus"]["ar@1"]) > 1
                                                    else "not measured"),
-        "EINet+ at or above the training-free fusion": (mean1["einet_plus"] >= fusion if "einet_plus" in mean1
-                                                         else "not measured"),
+        "EINet+ at or above the training-free fusion": above_fusion("einet_plus"),
     }
     return spread, targets
 
@@ -98,29 +119,49 @@ def markdown(payload: dict) -> str:
 
     header = ["method", "preset", "steps (warm-up + tuples)", "train min", *[f"AR@{n}" for n in NS],
               *[f"AR@1 {c}" for c in CONDITIONS]]
-    rows = [[e["model"], e["preset"], f"{e['warmup_steps']} + {e['steps']}" if e["warmup_steps"] else e["steps"],
+    rows = [[e["model"], e["preset"],
+             f"{e['warmup_steps']} + {e['steps']}" if e["warmup_steps"] else e["steps"] or "recipe's",
              f"{e['train_minutes']:.1f}", *[cell(e[f"ar@{n}"]) for n in NS],
              *[by(e.get("ar@1_by_condition", {}).get(c)) for c in CONDITIONS]] for e in payload["table"]]
     rows += [[f"{name} (training-free)", "", "", "", *[f"{payload['floor'][f'{name}/test'][str(n)]:.1f}" for n in NS],
               *[by([payload.get("floor_by_condition", {}).get(name, {}).get(c)]) for c in CONDITIONS]]
-             for name in FLOOR]
+             for name in _floor_names(payload)]
+    rows += [[f"{name} (untrained)", "", "0", "", *[f"{ar[str(n)]:.1f}" for n in NS], "", "", ""]
+             for name, ar in payload.get("untrained", {}).items()]
     over = "mean ± std over seeds" if len(seeds) > 1 else "seed"
     q = payload.get("queries")  # absent from results made before the study recorded it
-    counted = f"{q['queries']} test queries of {LOCATION} ({q['queries_without_ground_truth']} without a " \
-              "database frame within 9 m)" if q else f"the test queries of {LOCATION}"
-    world = payload.get("world")
-    made = f"; world `{world['preset']}`, generator {world['generator']}" if world else ""
+    loc = payload.get("location", "boston-seaport")
+    counted = f"{q['queries']} test queries of {loc} ({q['queries_without_ground_truth']} without a " \
+              "database frame within 9 m)" if q else f"the test queries of {loc}"
+    world = payload.get("world") or {}
+    made = f"; world `{world['preset']}`, generator {world['generator']}" if "preset" in world else \
+        (f"; dataroot {world['dataroot']}" if world else "")
     scheme = payload.get("scheme", "supervised")
-    title = f"Learning study ({scheme}): test AR@N (%), {over} {seeds}; {counted}{made}"
+    budget = payload.get("budget", "study")
+    study = "Learning study" if budget == "study" else f"`{budget}` budget"
+    protocol = payload.get("protocol", "strict")
+    title = f"{study} ({scheme}{'' if protocol == 'strict' else ', paper protocol'}): test AR@N (%), {over} " \
+            f"{seeds}; {counted}{made}"
     lines = [title, "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
     lines += ["", *[f"- {name}: {value}" for name, value in payload["targets"].items()]]
     return "\n".join(lines) + "\n"
 
 
+def _floor_names(payload: dict) -> list[str]:
+    return list(dict.fromkeys(key.split("/")[0] for key in payload["floor"]))
+
+
+def _where(payload: dict) -> str:
+    """'medium world, boston-seaport, strict protocol' (results from before these were recorded: the study's)."""
+    world = payload.get("world") or {"preset": "medium"}
+    data = f"{world['preset']} world" if "preset" in world else world["dataroot"]
+    return f"{data}, {payload.get('location', 'boston-seaport')}, {payload.get('protocol', 'strict')} protocol"
+
+
 def curve_figure(payload: dict, out: Path) -> Path:
     """Validation AR@1 against training steps per row (mean over seeds, min-max band), the floor as lines."""
-    from ...io.figures import pyplot, save_figure
+    from ..io.figures import pyplot, save_figure
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(9.5, 4.5))
@@ -131,11 +172,11 @@ def curve_figure(payload: dict, out: Path) -> Path:
         label = f"{model} (mean of {len(runs)} seeds)" if len(runs) > 1 else f"{model} (seed {runs[0]['seed']})"
         ax.plot(steps, values.mean(0), color=colour, marker="o", label=label)
         ax.fill_between(steps, values.min(0), values.max(0), color=colour, alpha=0.2)
-    for style, name in zip(("--", ":", "-."), FLOOR):
+    for style, name in zip(("--", ":", "-."), [n for n in _floor_names(payload) if f"{n}/val" in payload["floor"]]):
         ax.axhline(payload["floor"][f"{name}/val"]["1"], color="grey", linestyle=style, label=f"{name} (training-free)")
     ax.set_xlabel("training steps (tuples of 1 query + 2 positives + 4 negatives)")
     ax.set_ylabel("validation AR@1 (%)")
-    ax.set_title(f"Learning curves: medium world, {LOCATION}, strict protocol\n(band: min-max over seeds)", fontsize=10)
+    ax.set_title(f"Learning curves: {_where(payload)}\n(band: min-max over seeds)", fontsize=10)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the axes: no curve hidden
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -144,7 +185,7 @@ def curve_figure(payload: dict, out: Path) -> Path:
 
 def recall_figure(payload: dict, out: Path) -> Path:
     """Fig. 3: test AR@N against N per row (mean over seeds, min-max band), the floor as grey lines."""
-    from ...io.figures import pyplot, save_figure
+    from ..io.figures import pyplot, save_figure
 
     curves = payload["recall_curves"]
     plt = pyplot()
@@ -158,8 +199,8 @@ def recall_figure(payload: dict, out: Path) -> Path:
         ax.plot(ns, values, color="grey", linestyle=style, label=f"{name} (training-free)")
     ax.set_xlabel("N")
     ax.set_ylabel("test AR@N (%)")
-    ax.set_title(f"Fig. 3: {payload.get('scheme', 'self-supervised')} scheme, medium world, {LOCATION}, strict "
-                 "protocol\n(band: min-max over seeds)", fontsize=10)
+    ax.set_title(f"Fig. 3: {payload.get('scheme', 'self-supervised')} scheme, {_where(payload)}\n(band: min-max "
+                 "over seeds)", fontsize=10)
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -1,4 +1,5 @@
-"""The paper's claims against what the learning study measured (`einet study verdict`, docs/learning.md).
+"""The paper's claims against what the learning study measured (`einet experiments`,
+`einet study verdict`).
 
 Each claim is an order between two methods (A above B on test AR@1, or at every N of the self-supervised
 curve). Measured over seeds, it *holds* when A's mean is above B's and their seed ranges [min, max] do not
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...nuscenes.schema import LOCATION_ABBR
+from ..nuscenes.schema import LOCATION_ABBR
 
 # The paper's figures (Explicit Interaction for Fusion-Based Place Recognition, Tables I-IV, BS split).
 PAPER_TABLE1 = {"netvlad": 73.98, "mrnetvlad": 75.31, "ot": 74.67, "cvtnet": 79.20, "adafusion": 80.90,

@@ -1,7 +1,8 @@
-"""Zero-shot generalisation (the paper's Table III, `einet study generalisation`): the study's runs, trained on
+"""Zero-shot generalisation (the paper's Table III, `einet experiments --tables III`): the study's runs, trained on
 boston-seaport, scored on the three Singapore locations without any training there.
 
-    WORK/zero-shot/world           the `medium-singapore` world (each location the city it is in every world)
+    WORK/zero-shot/world           the budget's zero-shot world, `medium-singapore` for the study (each location
+                                   the city it is in every world); without one, the dataroot's own locations
     WORK/zero-shot/split           NUSC-PR supervised, strict protocol, the three locations: each location's own
                                    database (frames before its date threshold) and test queries; no tuple of it
                                    is ever trained on
@@ -16,45 +17,53 @@ from pathlib import Path
 
 import numpy as np
 
-from ...benchmark import SplitConfig
-from ...errors import EINetError
-from ...evaluate.run import Evaluation
-from ...io.figures import pyplot, save_figure
-from ...models import create_model
-from ...nuscenes import CONDITIONS, NuScenesReader
-from ...nuscenes.schema import LOCATION_ABBR
-from ...preprocess.cache import CacheConfig, load_cache_manifest
-from ...preprocess.run import preprocess
-from ...runs import RunData
-from ...synth import generate
-from ..scores import model_scores, run_scores
-from ..workspace import ensure_split
-from .attribution import scored_run
-from .config import FLOOR, NS, VERSION
-from .runs import condition_recall, floor_scores, recall
-from .workspace import LearningWorkspace
+from ..benchmark import SplitConfig
+from ..errors import EINetError
+from ..evaluate.run import Evaluation
+from ..io.figures import pyplot, save_figure
+from ..models import create_model
+from ..nuscenes import CONDITIONS, NuScenesReader
+from ..nuscenes.schema import LOCATION_ABBR
+from ..preprocess.cache import CacheConfig, load_cache_manifest
+from ..preprocess.run import preprocess
+from ..runs import RunData
+from ..synth import generate
+from .budgets import FLOOR
+from .rows import condition_recall, floor_scores, recall, scored_run
+from .scores import model_scores, run_scores
+from .variants import NS
+from .workspace import Workspace, ensure_split
 
-WORLD = "medium-singapore"
+WORLD = "medium-singapore"  # the study's
 LOCATIONS = ("singapore-onenorth", "singapore-queenstown", "singapore-hollandvillage")
 
 
-def zero_shot_root(ws: LearningWorkspace) -> Path:
+def zero_shot_root(ws: Workspace) -> Path:
     return ws.root / "zero-shot"
 
 
-def zero_shot_split(ws: LearningWorkspace, caches: list[Path], workers: int = -1, progress: bool = True
-                    ) -> tuple[Path, dict[Path, Path]]:
+def zero_shot_data(ws: Workspace, world: str | None, workers: int = -1, progress: bool = True) -> Path:
+    """The dataroot of Table III's locations: the `world` preset generated into WORK/zero-shot/world, or
+    (None) the workspace's own dataroot, whose other locations the runs never trained on."""
+    if world is None:
+        return ws.dataroot
+    root = zero_shot_root(ws) / "world"
+    generate(root, world, seed=0, workers=workers, progress=progress)
+    return root
+
+
+def zero_shot_split(ws: Workspace, caches: list[Path], workers: int = -1, progress: bool = True,
+                    world: str | None = WORLD) -> tuple[Path, dict[Path, Path]]:
     """(WORK/zero-shot/split, {a run's cache: the zero-shot cache of the same config}), each made on first use."""
     root = zero_shot_root(ws)
-    world = root / "world"
-    generate(world, WORLD, seed=0, workers=workers, progress=progress)
-    split = ensure_split(NuScenesReader(world, VERSION), str(world), VERSION,
-                         SplitConfig(protocol="strict", locations=LOCATIONS), root / "split")
+    world = zero_shot_data(ws, world, workers, progress)
+    split = ensure_split(NuScenesReader(world, ws.version), str(world), ws.version,
+                         SplitConfig(protocol=ws.protocol, locations=LOCATIONS), root / "split")
     mine = {}
     for cache in dict.fromkeys(caches):
         cfg = CacheConfig.from_manifest(load_cache_manifest(cache), cache)
         mine[cache] = root / cfg.folder_name()
-        preprocess(world, VERSION, split, mine[cache], cfg, workers=workers, progress=progress)
+        preprocess(world, ws.version, split, mine[cache], cfg, workers=workers, progress=progress)
     return split, mine
 
 
@@ -70,23 +79,23 @@ def location_scores(result: dict) -> dict:
     return out
 
 
-def generalisation_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...],
-                          workers: int = -1, progress: bool = True) -> dict:
+def generalisation_scores(ws: Workspace, models: tuple[str, ...], seeds: tuple[int, ...],
+                          workers: int = -1, progress: bool = True, world: str | None = WORLD) -> dict:
     """{"runs": [{model, seed, trained (boston-seaport test AR@1), locations}], "floor": {name: {trained,
     locations}}, "summary": {model: {"trained" or location: {mean, std, per_seed}}}, "queries": {location: test
     queries}}."""
     runs = [(name, seed, *scored_run(ws, name, seed)) for name in models for seed in seeds]
     own = ws.cache()
     split, caches = zero_shot_split(ws, [run.trained_cache() for _, _, run, _, _ in runs] + [own], workers,
-                                    progress)
-    world = zero_shot_root(ws) / "world"
+                                    progress, world)
+    dataroot = zero_shot_data(ws, world, workers, progress)
     ev = Evaluation("test", LOCATIONS, ns=NS, figure=False, workers=workers)
     rows = []
     for name, seed, run, epoch, clean in runs:
-        result = run_scores(run, epoch, (world, VERSION, split), ev, run.eval_dir("test-zero-shot"),
-                            cache=caches[run.trained_cache()])
+        data = RunData(dataroot, ws.version, split, caches[run.trained_cache()])
+        result = run_scores(run, epoch, data, ev, "zero-shot")
         rows.append({"model": name, "seed": seed, "trained": recall(clean, 1), "locations": location_scores(result)})
-    source = RunData(world, VERSION, split, caches[own]).frames()
+    source = RunData(dataroot, ws.version, split, caches[own]).frames()
     floor, queries = {}, {}
     for name in FLOOR:
         result = model_scores(lambda name=name: create_model(name), name, source, split, ev,
@@ -98,7 +107,7 @@ def generalisation_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds:
         mine = [r for r in rows if r["model"] == name]
         summary[name] = {"trained": _mean_std([r["trained"] for r in mine]),
                          **{loc: _mean_std([r["locations"][loc]["ar@1"] for r in mine]) for loc in LOCATIONS}}
-    return {"seeds": list(seeds), "world": WORLD, "runs": rows, "floor": floor, "summary": summary,
+    return {"seeds": list(seeds), "world": world or str(dataroot), "runs": rows, "floor": floor, "summary": summary,
             "queries": queries}
 
 

@@ -1,4 +1,4 @@
-"""The learning study's trained runs under the paper's protocol (`einet study protocol`): the leak, measured.
+"""The supervised runs under the paper's protocol (`einet experiments --tables protocol`): the leak, measured.
 
 The study trains and scores on the strict protocol, whose database holds only frames from before the date
 threshold. Under the paper's protocol a test query's own drive is in the database too, so a query can be
@@ -14,33 +14,31 @@ from pathlib import Path
 
 import numpy as np
 
-from ...benchmark import SplitConfig
-from ...evaluate.run import Evaluation
-from ...models import create_model
-from ...nuscenes import CONDITIONS, NuScenesReader
-from ...preprocess.cache import CacheConfig, load_cache_manifest
-from ...preprocess.run import preprocess
-from ...runs import RunData
-from ..scores import model_scores, run_scores
-from ..workspace import ensure_split
-from .attribution import scored_run
-from .config import FLOOR, LOCATION, NS, VERSION
-from .runs import condition_recall, floor_scores, recall
-from .workspace import LearningWorkspace
+from ..evaluate.run import Evaluation
+from ..models import create_model
+from ..nuscenes import CONDITIONS, NuScenesReader
+from ..preprocess.cache import CacheConfig, load_cache_manifest
+from ..preprocess.run import preprocess
+from ..runs import RunData
+from .budgets import FLOOR
+from .rows import condition_recall, floor_scores, recall, scored_run
+from .scores import model_scores, run_scores
+from .variants import NS
+from .workspace import Workspace, ensure_split
 
 
-def paper_split(ws: LearningWorkspace, caches: list[Path], workers: int = -1, progress: bool = True) -> Path:
-    """WORK/split-paper (the paper's protocol, the study's location), its frames added to each cache."""
-    out = ws.root / "split-paper"
-    reader = NuScenesReader(ws.world, VERSION)
-    ensure_split(reader, str(ws.world), VERSION, SplitConfig(protocol="paper", locations=(LOCATION,)), out)
+def paper_split(ws: Workspace, caches: list[Path], workers: int = -1, progress: bool = True) -> Path:
+    """WORK/split-paper (the paper's protocol, the workspace's location), its frames added to each cache."""
+    paper = ws.with_protocol("paper")
+    reader = NuScenesReader(ws.dataroot, ws.version)
+    ensure_split(reader, str(ws.dataroot), ws.version, paper.split_config(), paper.split)
     for cache in dict.fromkeys(caches):
         cfg = CacheConfig.from_manifest(load_cache_manifest(cache), cache)
-        preprocess(ws.world, VERSION, out, cache, cfg, workers=workers, progress=progress)
-    return out
+        preprocess(ws.dataroot, ws.version, paper.split, cache, cfg, workers=workers, progress=progress)
+    return paper.split
 
 
-def protocol_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1,
+def protocol_scores(ws: Workspace, models: tuple[str, ...], seeds: tuple[int, ...], workers: int = -1,
                     progress: bool = True) -> dict:
     """{"runs": [{model, seed, strict, paper, paper_by_condition}], "floor": {name: {strict, paper,
     paper_by_condition}}, "summary": per model the mean strict and paper AR@1, their difference and the paper
@@ -50,14 +48,14 @@ def protocol_scores(ws: LearningWorkspace, models: tuple[str, ...], seeds: tuple
     ev = Evaluation("test", ns=NS, figure=False, workers=workers)
     rows = []
     for name, seed, run, epoch, clean in runs:
-        paper = run_scores(run, epoch, (ws.world, VERSION, split), ev, run.eval_dir("test-paper-protocol"))
+        paper = run_scores(run, epoch, RunData(ws.dataroot, ws.version, split, None), ev, "paper-protocol")
         rows.append({"model": name, "seed": seed, "strict": recall(clean, 1), "paper": recall(paper, 1),
                      "paper_by_condition": by_condition(paper)})
-    source = RunData(ws.world, VERSION, split, ws.cache()).frames()
+    source = RunData(ws.dataroot, ws.version, split, ws.cache()).frames()
     floor = {}
     for name in FLOOR:
         paper = model_scores(lambda name=name: create_model(name), name, source, split, ev,
-                             ws.root / "floor-paper" / f"{name}-test")
+                             ws.with_protocol("paper").floor / f"{name}-test")
         floor[name] = {"strict": recall(floor_scores(ws, name)["test"], 1), "paper": recall(paper, 1),
                        "paper_by_condition": by_condition(paper)}
     summary = {}

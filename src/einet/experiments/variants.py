@@ -1,44 +1,29 @@
-"""The learning study's rows and schedules, and its config: the seed and variant axes.
+"""One table of variants: every row an experiment trains is a registered model or a named variant of one.
 
-A row is a registered model (its CPU preset, or OT's tiny one) or a named variant of one (config overrides and
-schedule changes), trained with one recipe for every row (Adam, x0.5 decays, the split's negatives): only the
-model changes. The schedules are sized from `benchmarks/train_step.py` and the cost of a validation pass, so
-that three seeds of every model fit a 2-core machine in about an hour and each curve levels off
-(docs/learning.md says which row answered which question).
+A row is a registered model (the paper's methods and ablations, our EINet+) at a budget's schedule for it
+(experiments/budgets.py), or a VARIANTS entry: a registered model, config overrides and schedule changes on top
+of that schedule. Every row of a budget trains with the same recipe, so only the model changes. The N of AR@N a
+scheme scores are defined here (the paper's from einet.benchmark.metrics).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from ...benchmark.metrics import DEFAULT_NS
-from ...errors import EINetError
-from ...machine import check_workers
-from ...spec import ImageSize
+from ..benchmark.metrics import DEFAULT_NS
+from ..errors import EINetError
+from ..spec import ImageSize
+from .budgets import CACHE_SIZE, SCHEDULES, Budget, budget
 
-VERSION = "v1.0-trainval"
-LOCATION = "boston-seaport"
 NS = DEFAULT_NS  # the paper's AR@1/5/10/20, defined once (einet.benchmark.metrics)
 CURVE_NS = tuple(range(1, 26))  # Fig. 3's AR@N curve (the self-supervised scheme's scores)
-SCHEMES = ("supervised", "self-supervised")
 
 
 def scored_ns(scheme: str) -> tuple[int, ...]:
     """The N of the AR@N a scheme's scores hold: the paper's for the supervised table, 1..25 for Fig. 3."""
     return NS if scheme == "supervised" else CURVE_NS
-# OT's steps are cheap, the fusion models' cost more; the last epoch or two run at half the learning rate.
-SCHEDULES = {
-    "ot": dict(preset="tiny", epochs=4, steps_per_epoch=400, lr=1e-4, lr_step=2),
-    "lcpr": dict(preset="cpu", epochs=3, steps_per_epoch=200, lr=1e-4, lr_step=2),
-    "einet": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
-    "einet_rl": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
-    "einet_rc": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),
-    "einet_plus": dict(preset="cpu", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2),  # EINet's schedule
-    # The rest of the paper's Table I on the fusion models' steps (their tiny presets cost 120-210 ms a step,
-    # EINet's cpu one 170: equal steps are near equal minutes); images are resized from the study's cache.
-    **{m: dict(preset="tiny", epochs=3, steps_per_epoch=160, lr=1e-4, lr_step=2)
-       for m in ("netvlad", "mrnetvlad", "cvtnet", "adafusion")},
-}
+
+
 OT_STEPS = {k: SCHEDULES["ot"][k] for k in ("epochs", "steps_per_epoch")}
 POLAR_LOSSES = {"range": 0.5, "appearance": 0.5, "polar": 0.5}
 # name -> (model, config overrides, schedule changes).
@@ -91,8 +76,6 @@ VARIANTS = {
 # A row whose schedule starts as another's continues from that row's last checkpoint instead of training the
 # shared epochs again: the epochs' tuple orders and the checkpoints' RNG states make it the same training.
 CONTINUES = {"ot_xlong": "ot", **{f"{m}_xlong": f"{m}_long" for m in ("lcpr", "einet")}}
-FLOOR = ("scan_context_lidar", "colour_layout_camera", "handcrafted_fusion")
-CACHE_SIZE = ImageSize(64, 32)  # EINet's CPU preset's working resolution (the other models resize at load)
 
 
 @dataclass(frozen=True)
@@ -103,8 +86,10 @@ class Row:
     schedule: dict
 
     @property
-    def steps(self) -> int:
-        return self.schedule["epochs"] * self.schedule["steps_per_epoch"]
+    def steps(self) -> int | None:
+        """Training steps of the row (None where the schedule leaves the epochs or their length to the recipe)."""
+        epochs, steps = self.schedule.get("epochs"), self.schedule.get("steps_per_epoch", 0)
+        return epochs * steps if epochs and steps else None
 
     @property
     def cache_size(self) -> ImageSize:
@@ -113,44 +98,21 @@ class Row:
                          self.overrides.get("image_height", CACHE_SIZE.height))
 
 
-def row(name: str) -> Row:
-    """A registered model's row or a variant's; EINetError naming the choices otherwise."""
+def row(name: str, at: Budget | None = None) -> Row:
+    """A registered model's row or a variant's, at its model's schedule in the budget `at` (the study's by
+    default) after the budget's common recipe; EINetError naming the choices otherwise."""
+    at = at or budget("study")
+    schedules = at.schedules
     model, overrides, changes = VARIANTS.get(name, (name, {}, {}))
-    if model not in SCHEDULES:
-        raise EINetError(f"learning study: unknown model or variant {name!r}; choose among "
-                         f"{', '.join([*SCHEDULES, *VARIANTS])}")
-    return Row(name, model, overrides, {**SCHEDULES[model], **changes})
+    if model not in schedules:
+        variants = [v for v, (m, _, _) in VARIANTS.items() if m in schedules]
+        raise EINetError(f"unknown model or variant {name!r} for this budget; choose among "
+                         f"{', '.join([*schedules, *variants])}")
+    from ..models import config_fields, model_class, pretrained_override
+
+    common = {k: v for k, v in at.overrides.items() if k in config_fields(model)}
+    if model_class(model).pretrainable:
+        common.update(pretrained_override(model, at.pretrained))
+    return Row(name, model, {**common, **overrides}, {**at.train, **schedules[model], **changes})
 
 
-@dataclass(frozen=True)
-class LearningConfig:
-    seeds: tuple[int, ...] = (0, 1, 2)  # the seed axis: every row is trained once per seed
-    models: tuple[str, ...] = tuple(SCHEDULES)  # the variant axis: models or VARIANTS names
-    jobs: int = -1  # runs trained at once, one torch thread each (-1: one per core; 0 or 1: in this process)
-    workers: int = -1  # processes for the world and the caches (-1: einet.machine.pool_workers())
-    tag: str = ""  # the report's name: learning-TAG (a comparison of variants) instead of learning
-    world: str = "medium"  # the synthetic world's preset (the tests run the study on `tiny`)
-    scheme: str = "supervised"  # the split the rows train on: supervised (Table I) or self-supervised (Fig. 3)
-    rows: tuple[Row, ...] = field(init=False)
-
-    def __post_init__(self):
-        if not self.seeds or not self.models:
-            raise EINetError("learning study: give at least one seed and one model")
-        if self.scheme not in SCHEMES:
-            raise EINetError(f"learning study: scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
-        if min(self.seeds) < 0:
-            raise EINetError(f"learning study: seeds are >= 0, got {self.seeds}")
-        for axis in ("seeds", "models"):  # one run counted twice would pass any seed-spread target
-            values = getattr(self, axis)
-            twice = sorted({str(v) for v in values if values.count(v) > 1})
-            if twice:
-                raise EINetError(f"learning study: {axis} {', '.join(twice)} given more than once")
-        # Checked here, before the work folder is prepared (a whole world may be generated first).
-        check_workers(self.jobs, "learning study: jobs")  # -1 one per core, as every count of processes
-        check_workers(self.workers, "learning study: workers")
-        object.__setattr__(self, "rows", tuple(row(name) for name in self.models))
-
-    @property
-    def name(self) -> str:
-        name = "learning" if self.scheme == "supervised" else f"learning-{self.scheme}"
-        return f"{name}-{self.tag}" if self.tag else name
