@@ -14,6 +14,7 @@ from einet.experiments.budgets import BUDGETS, DEMO_WORLD, Budget, budget
 from einet.experiments.run import Where, run_budget
 from einet.experiments.workspace import Workspace
 from einet.runs import Run
+from einet.spec import ImageSize
 
 ONE_STEP = dict(epochs=1, steps_per_epoch=1, lr=1e-4, lr_step=100)
 NO_VALIDATION = {"recipe": "paper-common", "validate": False}
@@ -32,7 +33,7 @@ def stamps(root) -> dict:
     return {p: p.stat().st_mtime_ns for p in root.rglob("results.json")}
 
 
-def test_every_table_of_a_budget_is_written_and_reused(tiny_world, tmp_path, monkeypatch):
+def test_every_table_of_a_budget_is_written_reused_and_never_stale(tiny_world, tmp_path, monkeypatch):
     work = tmp_path / "work"
     shutil.copytree(tiny_world, work / "world")  # found identical: not generated again
     where = Where(work, tmp_path / "report", jobs=1, workers=0)
@@ -74,34 +75,24 @@ def test_every_table_of_a_budget_is_written_and_reused(tiny_world, tmp_path, mon
     with pytest.raises(EINetError, match="trained with other settings"):
         run_budget(faster, where, progress=False)
 
-
-def test_a_rebuilt_split_never_reuses_old_scores(tiny_world, tmp_path):
-    """Another split written at the same path (other data, another config): the stored scores of the old
-    one are not reused, and a run trained on the old one is trained again."""
+    # Another split written at the same path (other data, another config): the stored scores of the old one are
+    # not reused, and a run trained on the old one is trained again.
     from einet.benchmark import SplitConfig, build
     from einet.benchmark.files import load_manifest
     from einet.experiments.rows import floor_scores
 
-    work = tmp_path / "work"
-    shutil.copytree(tiny_world, work / "world")
-    where = Where(work, tmp_path / "report", jobs=1, workers=0)
-    small = tiny_budget(tables=("I",), rows={"I": ("ot",)})
-    run_budget(small, where, progress=False)
-    ws = Workspace(work)
-    scored = ws.floor / "scan_context_lidar-test" / "results.json"
-    old = json.loads(scored.read_text())["split_sha256"]
+    old = json.loads(floor.read_text())["split_sha256"]
     build(str(ws.dataroot), ws.version, SplitConfig(protocol="paper", locations=(ws.location,)), ws.split)
     new = load_manifest(ws.split)["content_sha256"]
     assert new != old
     floor_scores(ws, "scan_context_lidar")
-    assert json.loads(scored.read_text())["split_sha256"] == new  # scored again on the split that is there
+    assert json.loads(floor.read_text())["split_sha256"] == new  # scored again on the split that is there
     # The workspace puts its own split back (its config differs): the run, trained on neither, trains again.
     run = Run(ws.run("ot", 0))
     meta = json.loads((run.path / "run.json").read_text())
     (run.path / "run.json").write_text(json.dumps({**meta, "split_sha256": "0" * 64}))
-    stamp = run.checkpoint_files(1)[0].stat().st_mtime_ns
-    run_budget(small, where, progress=False)
-    assert run.checkpoint_files(1)[0].stat().st_mtime_ns != stamp
+    run_budget(tiny_budget(tables=("I",), rows={"I": ("ot",)}), where, progress=False)
+    assert checkpoint.stat().st_mtime_ns != stamp
     assert json.loads((run.path / "run.json").read_text())["split_sha256"] == old
 
 
@@ -176,8 +167,12 @@ def test_demo_pipeline_and_its_reuse(tmp_path, monkeypatch, capsys):
         "ot": "tiny", "lcpr": "cpu", "einet": "cpu", "einet_plus": "cpu"}
     before = stamps(ws.root)
     assert main(["demo", "--out", str(tmp_path / "demo"), "--workers", "2", "--jobs", "1", "--quiet"]) == 0
-    assert stamps(ws.root) == before and capsys.readouterr().out.split("demo finished")[0] == \
-        printed.split("demo finished")[0]
+    again = capsys.readouterr().out
+
+    def table(text: str) -> str:  # what the demo prints, without the progress lines and the minutes
+        return text[text.index("| method"):text.index("demo finished")]
+
+    assert stamps(ws.root) == before and table(again) == table(printed)
 
 
 @pytest.mark.slow
@@ -185,6 +180,7 @@ def test_paper_budget_method_lists_on_a_dataroot(tiny_world, tmp_path):
     """The paper budget on data it does not make (here the tiny world as --dataroot): its rows and order."""
     paper = budget("paper")
     quick = replace(paper, tables=("I", "II", "fig3"), protocol="strict", train=NO_VALIDATION,
+                    cache_size=ImageSize(160, 96),  # EINet's tiny preset's: one cache for every row
                     schedules={m: dict(preset="tiny", **ONE_STEP) for m in paper.schedules})
     result = run_budget(quick, Where(tmp_path / "work", tmp_path / "report", tiny_world, jobs=1, workers=0),
                         progress=False)

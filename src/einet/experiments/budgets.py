@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from ..errors import EINetError
-from ..spec import ImageSize
+from ..spec import PAPER_IMAGE_SIZE, ImageSize
 
 SCHEMES = ("supervised", "self-supervised")
 PROTOCOLS = ("strict", "paper")
@@ -63,6 +63,7 @@ class Budget:
     untrained: tuple[str, ...] = ()  # rows also scored at their initialisation
     floor: tuple[str, ...] = FLOOR
     zero_shot_world: str | None = None  # Table III's locations: this preset's world, else the dataroot's own
+    cache_size: ImageSize = CACHE_SIZE  # the cache the rows read their images from (EINet's at its own size)
     runtime_preset: str = "paper"  # EINet's preset Table IV times (the paper's Table IV: its full model)
     # Model config changes for every row whose model's config has the key (`einet experiments --override`), and
     # the image encoders' initialisation (imagenet, none, a file; None: each preset's default).
@@ -99,7 +100,7 @@ BUDGETS = {
     # rate, epochs: einet.models.recipe), the paper's protocol, every table on the dataroot's four locations.
     "paper": Budget("paper", tables=("I", "II", "fig3", "III", "IV"), protocol="paper",
                     schedules={m: {"preset": "paper"} for m in dict.fromkeys(PAPER_TABLE1 + PAPER_ABLATION)},
-                    train={"recipe": "model", "validate": True},
+                    train={"recipe": "model", "validate": True}, cache_size=PAPER_IMAGE_SIZE,
                     rows={"I": PAPER_TABLE1, "II": PAPER_ABLATION, "fig3": PAPER_FUSION, "III": PAPER_FUSION}),
 }
 

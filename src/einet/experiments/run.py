@@ -38,7 +38,7 @@ class Where:
 
 
 def workspace(budget: Budget, where: Where) -> Workspace:
-    return Workspace(where.work, protocol=budget.protocol, version=where.version,
+    return Workspace(where.work, protocol=budget.protocol, version=where.version, image_size=budget.cache_size,
                      dataroot=where.dataroot if budget.world is None else None)
 
 

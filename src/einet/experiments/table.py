@@ -10,7 +10,6 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..machine import float_environment, usable_cores
-from .budgets import CACHE_SIZE
 from .config import TableConfig
 from .pool import one_thread, run_in_pool
 from .rows import floor_scores, init_scores, one_run, recall
@@ -66,7 +65,7 @@ def run_table(ws: Workspace, out: str | Path, cfg: TableConfig, progress: bool =
     """Prepare the workspace (its world generated when the config names one), train and score every
     (row, seed) run and the training-free floor, write OUT/<name>.{json,md,png}; the payload."""
     started = time.perf_counter()
-    sizes = {CACHE_SIZE, *(r.cache_size for r in cfg.rows)}  # the floor reads CACHE_SIZE
+    sizes = {r.cache_size for r in cfg.rows}  # and the workspace's own, which the floor reads
     overrides = cfg.budget.world_overrides if cfg.world == cfg.budget.world else {}
     prepare(ws, sizes, cfg.workers, progress, cfg.world or None, overrides)
     prepared = time.perf_counter() - started

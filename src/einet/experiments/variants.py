@@ -84,6 +84,7 @@ class Row:
     model: str
     overrides: dict
     schedule: dict
+    budget_cache: ImageSize = CACHE_SIZE  # the cache the budget's models resize their images from
 
     @property
     def steps(self) -> int | None:
@@ -93,9 +94,16 @@ class Row:
 
     @property
     def cache_size(self) -> ImageSize:
-        """The working resolution the row's cache must have: a variant's own image size, else the study's."""
-        return ImageSize(self.overrides.get("image_width", CACHE_SIZE.width),
-                         self.overrides.get("image_height", CACHE_SIZE.height))
+        """The working resolution the row's cache must have: EINet's own (its depth targets are made at its
+        image size: its preset's, or a variant's), else the budget's, which the other models resize from."""
+        from ..models import model_class
+        from ..models.einet import EINet, einet_config
+
+        if not issubclass(model_class(self.model), EINet):
+            return self.budget_cache
+        size = {k: v for k, v in self.overrides.items() if k in ("image_width", "image_height")}
+        cfg = einet_config(self.schedule["preset"], **size)
+        return ImageSize(cfg.image_width, cfg.image_height)
 
 
 def row(name: str, at: Budget | None = None) -> Row:
@@ -113,6 +121,6 @@ def row(name: str, at: Budget | None = None) -> Row:
     common = {k: v for k, v in at.overrides.items() if k in config_fields(model)}
     if model_class(model).pretrainable:
         common.update(pretrained_override(model, at.pretrained))
-    return Row(name, model, {**common, **overrides}, {**at.train, **schedules[model], **changes})
+    return Row(name, model, {**common, **overrides}, {**at.train, **schedules[model], **changes}, at.cache_size)
 
 

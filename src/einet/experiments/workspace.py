@@ -46,6 +46,7 @@ class Workspace:
     dataroot: Path | None = None  # the data; None: WORK/world, the synthetic world made there
     version: str = VERSION
     location: str = LOCATION
+    image_size: ImageSize = CACHE_SIZE  # the cache the floor and most rows read (a budget's)
 
     def __post_init__(self):
         if self.scheme not in SCHEMES or self.protocol not in PROTOCOLS:
@@ -77,10 +78,10 @@ class Workspace:
     def with_protocol(self, protocol: str) -> Workspace:
         return replace(self, protocol=protocol)
 
-    def cache(self, size: ImageSize = CACHE_SIZE) -> Path:
-        return self.root / CacheConfig(size).folder_name()
+    def cache(self, size: ImageSize | None = None) -> Path:
+        return self.root / CacheConfig(size or self.image_size).folder_name()
 
-    def data(self, size: ImageSize = CACHE_SIZE) -> RunData:
+    def data(self, size: ImageSize | None = None) -> RunData:
         return RunData(self.dataroot, self.version, self.split, self.cache(size))
 
     def run_data(self) -> RunData:
@@ -107,7 +108,7 @@ def ensure_split(reader: NuScenesReader, dataroot: str, version: str, cfg: Split
     return out
 
 
-def prepare(ws: Workspace, sizes=(CACHE_SIZE,), workers: int = -1, progress: bool = True,
+def prepare(ws: Workspace, sizes=(), workers: int = -1, progress: bool = True,
             world: str | None = None, world_overrides: dict | None = None) -> Workspace:
     """The data (the synthetic `world` preset generated into WORK/world when given), the workspace's split
     and a cache per size, each kept when already there (a cache is shared by the splits: it holds frames by
@@ -120,7 +121,7 @@ def prepare(ws: Workspace, sizes=(CACHE_SIZE,), workers: int = -1, progress: boo
         raise EINetError(f"{ws.dataroot}/{ws.version} has no scenes of {ws.location!r} (the training location); "
                          f"it has {present}")
     ensure_split(reader, str(ws.dataroot), ws.version, ws.split_config(), ws.split)
-    for size in sorted(set(sizes), key=str):
+    for size in sorted({ws.image_size, *sizes}, key=str):
         preprocess(ws.dataroot, ws.version, ws.split, ws.cache(size), CacheConfig(size), workers=workers,
                    progress=progress)
     return ws
