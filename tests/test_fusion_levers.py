@@ -101,6 +101,36 @@ def test_each_branch_has_its_own_triplet_loss_in_the_total():
     assert model.polar.features[0].conv.weight.grad.abs().sum() > 0
 
 
+def test_the_gate_loss_pulls_the_gate_towards_the_branch_that_places_the_tuple():
+    """With one branch placing every tuple and the others not, the gate's own loss trains only the gate and
+    moves the query frames' weights towards that branch."""
+    from einet.models.einet.loss import gate_loss
+
+    model = build(gate_loss_weight=1.0).train()
+    batch = example_batch(model, 14)  # two tuples of 1 + 2 + 4
+    out = model(batch)
+    losses = model.training_loss(out, batch, 2, 4, torch.Generator().manual_seed(0))
+    assert "gate" in losses and torch.allclose(
+        losses["total"], sum({**model.cfg.loss_weights, **{f"triplet_{b}": w for b, w in
+                                                         model.cfg.branch_loss_weights.items()}, "gate": 1.0}[k] * v
+                             for k, v in losses.items() if k != "total"))
+    # A made-up outcome: the polar descriptors place each query with its positives, the others are noise.
+    branches = {b: torch.nn.functional.normalize(torch.randn_like(d), dim=-1) for b, d in out["branches"].items()}
+    places = torch.zeros_like(branches["polar"])
+    places[:, 0] = 1.0
+    places[[3, 4, 5, 6, 10, 11, 12, 13], 1] = 2.0  # negatives far from their queries and positives
+    branches["polar"] = torch.nn.functional.normalize(places, dim=-1)
+    weights = torch.ones(14, 3, requires_grad=True)
+    loss = gate_loss({"branches": branches, "gate": weights}, 2, 4, model.cfg)
+    loss.backward()
+    polar = model.cfg.branches.index("polar")
+    # descending the loss raises the polar weight of the query frames (rows 0 and 7) against the others
+    assert all(weights.grad[q, polar] < weights.grad[q, i] for q in (0, 7) for i in range(3) if i != polar)
+    assert weights.grad[[1, 2, 3, 8], :].abs().sum() == 0  # only the queries' weights are read
+    with pytest.raises(EINetError, match="gate_loss_weight"):
+        build(fusion_gate=False, gate_loss_weight=1.0)
+
+
 def test_submodules_train_at_their_own_learning_rate():
     model = build(lr_scale={"camera": 0.1})
     groups = model.parameter_groups()

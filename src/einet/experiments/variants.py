@@ -63,6 +63,9 @@ VARIANTS = {
                             "lr_scale": {"gate": 30.0}},
         "polar_gate_fast_drop": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "fusion_gate": True,
                                  "lr_scale": {"gate": 30.0}, "branch_dropout": {"appearance": 0.3}},
+        # The gate with its own loss: pulled towards the branches that place each tuple (late_fusion.py).
+        "polar_gate_loss": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "fusion_gate": True,
+                            "lr_scale": {"gate": 30.0}, "gate_loss_weight": 1.0},
     }.items()},
     # Night tuples drawn four times as often (a tenth of the training queries are at night): the gate and the
     # branches see night as often as rain.

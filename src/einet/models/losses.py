@@ -52,11 +52,16 @@ def lazy_triplet_loss(query: torch.Tensor, positives: torch.Tensor, negatives: t
                       reduction: str = "sum") -> torch.Tensor:
     """query (T, D), positives (T, P, D), negatives (T, N, D) -> mean over tuples of
     reduce_n [margin + max_p |q - p|^2 - |q - n|^2]_+ ."""
+    return lazy_triplet_per_tuple(query, positives, negatives, margin, reduction).mean()
+
+
+def lazy_triplet_per_tuple(query: torch.Tensor, positives: torch.Tensor, negatives: torch.Tensor,
+                           margin: float = 0.5, reduction: str = "sum") -> torch.Tensor:
+    """The lazy triplet hinge of each tuple, (T,)."""
     d_pos = ((positives - query[:, None]) ** 2).sum(-1).max(dim=1).values  # hardest positive
     d_neg = ((negatives - query[:, None]) ** 2).sum(-1)
     hinge = (margin + d_pos[:, None] - d_neg).clamp(min=0)
-    per_tuple = hinge.sum(1) if reduction == "sum" else hinge.max(1).values
-    return per_tuple.mean()
+    return hinge.sum(1) if reduction == "sum" else hinge.max(1).values
 
 
 def reprojection_loss(query_range: torch.Tensor, positive_range: torch.Tensor, positive_to_query: torch.Tensor,

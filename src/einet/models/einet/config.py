@@ -56,6 +56,10 @@ class EINetConfig:
     polar_channels: int = 16
     fusion: str = "project"  # "project": a projection of the branches' concatenation; "concat": late fusion
     fusion_gate: bool = False  # concat only: a weight per branch and frame from the images' brightness
+    # The gate's own loss (x this weight): its weights, normalised, pulled towards the branches that place the
+    # query's tuple (softmax of minus each branch's triplet hinge, over the margin): a night frame's gate learns
+    # which branch to trust from the branches' errors, not only through the fused descriptor's gradient.
+    gate_loss_weight: float = 0.0
     branch_loss_weights: dict = field(default_factory=dict)  # branch -> weight of its own triplet loss
     branch_dropout: dict = field(default_factory=dict)  # branch -> probability it is zeroed for a step
     lr_scale: dict = field(default_factory=dict)  # submodule (camera, appearance_path, ...) -> x learning rate
@@ -117,6 +121,9 @@ class EINetConfig:
             bad = [f"{k}={v!r}" for k, v in values.items() if not (isinstance(v, int | float) and 0 <= v)]
             if bad:
                 raise EINetError(f"EINet config: {name!r} values must be numbers >= 0, got {', '.join(bad)}")
+        if self.gate_loss_weight < 0 or (self.gate_loss_weight and not self.fusion_gate):
+            raise EINetError(f"EINet config: 'gate_loss_weight' must be >= 0 and needs fusion_gate, got "
+                             f"{self.gate_loss_weight!r} with fusion_gate={self.fusion_gate}")
         if sum(self.branch_dropout.values()) > 1:
             raise EINetError(f"EINet config: 'branch_dropout' probabilities sum to more than 1: {self.branch_dropout}")
         bad = [f"{k}={v!r}" for k, v in self.lr_scale.items() if not (isinstance(v, int | float) and v > 0)]

@@ -8,6 +8,8 @@ calls it the dominating modality problem). The levers here, each a config field:
   instead of today's projection of their concatenation (initialised to their sum);
 - `fusion_gate`: a weight per branch and frame from the six images' brightness and contrast (two numbers
   per channel and view): a night frame can turn its appearance down; it starts at 1 for every branch;
+  `gate_loss_weight` gives it a loss of its own (loss.py::gate_loss): its normalised weights pulled towards
+  the branches that place the frame's tuple;
 - `branch_dropout`: at training, a whole branch's descriptor zeroed for the step's batch with a probability
   per branch, so the others must place the frame alone.
 """

@@ -156,12 +156,14 @@ class EINet(PlaceModel):
             branches["appearance"] = self.appearance_path(camera["levels"][self.cfg.appearance_level])
         if self.polar is not None:
             branches["polar"] = self.polar(batch["lidar_range"][:, 0])
-        return {"descriptor": self.join(branches, batch), "branches": branches, "depth": camera["depth"],
-                "pseudo_range": pseudo, "encoder_features": camera["encoder_features"]}
+        gate = self.gate(batch["images"]) if self.gate is not None and not self.cfg.output_branch else None
+        return {"descriptor": self.join(branches, gate), "branches": branches, "gate": gate,
+                "depth": camera["depth"], "pseudo_range": pseudo, "encoder_features": camera["encoder_features"]}
 
-    def join(self, branches: dict[str, torch.Tensor], batch: dict) -> torch.Tensor:
+    def join(self, branches: dict[str, torch.Tensor], gate: torch.Tensor | None = None) -> torch.Tensor:
         """The descriptor from the branch descriptors: one branch's alone (`output_branch`), the range
-        descriptor (EINet), or the fusion the config names (late_fusion.py)."""
+        descriptor (EINet), or the fusion the config names (late_fusion.py; `gate`: the frames' branch
+        weights, where the config has a gate)."""
         cfg = self.cfg
         if cfg.output_branch:
             return branches[cfg.output_branch]
@@ -170,7 +172,7 @@ class EINet(PlaceModel):
         if self.training and cfg.branch_dropout:
             branches = drop_one_branch(branches, cfg.branch_dropout)
         if cfg.fusion == "concat":
-            return concatenate(branches, self.gate(batch["images"]) if self.gate is not None else None)
+            return concatenate(branches, gate)
         joined = torch.cat([branches["range"], branches["appearance"]], 1)
         return nn.functional.normalize(self.appearance_combine(joined), dim=-1)
 
