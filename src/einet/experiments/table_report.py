@@ -34,6 +34,7 @@ def summarise(cfg: TableConfig, ws: Workspace, found: dict) -> dict:
     for r in cfg.rows:
         ar = {n: [recall(done[r.name, s]["test"], n) for s in cfg.seeds] for n in NS}
         table.append({"model": r.name, "overrides": r.overrides, "preset": r.schedule["preset"], "steps": r.steps,
+                      "epochs": r.schedule.get("epochs"),
                       "warmup_steps": r.schedule.get("warmup_steps", 0),
                       "train_minutes": float(np.mean([done[r.name, s]["train_minutes"] for s in cfg.seeds])),
                       "run_minutes_this_invocation": [done[r.name, s]["minutes_this_invocation"] for s in cfg.seeds],
@@ -120,7 +121,7 @@ def markdown(payload: dict) -> str:
     header = ["method", "preset", "steps (warm-up + tuples)", "train min", *[f"AR@{n}" for n in NS],
               *[f"AR@1 {c}" for c in CONDITIONS]]
     rows = [[e["model"], e["preset"],
-             f"{e['warmup_steps']} + {e['steps']}" if e["warmup_steps"] else e["steps"] or "recipe's",
+             f"{e['warmup_steps']} + {e['steps']}" if e["warmup_steps"] else e["steps"] or _epochs(e),
              f"{e['train_minutes']:.1f}", *[cell(e[f"ar@{n}"]) for n in NS],
              *[by(e.get("ar@1_by_condition", {}).get(c)) for c in CONDITIONS]] for e in payload["table"]]
     rows += [[f"{name} (training-free)", "", "", "", *[f"{payload['floor'][f'{name}/test'][str(n)]:.1f}" for n in NS],
@@ -146,6 +147,11 @@ def markdown(payload: dict) -> str:
     lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
     lines += ["", *[f"- {name}: {value}" for name, value in payload["targets"].items()]]
     return "\n".join(lines) + "\n"
+
+
+def _epochs(entry: dict) -> str:
+    """A schedule without a step budget: every training tuple once an epoch, for its epochs (or the recipe's)."""
+    return f"{entry['epochs']} epochs of every tuple" if entry.get("epochs") else "the recipe's epochs"
 
 
 def _floor_names(payload: dict) -> list[str]:

@@ -17,7 +17,9 @@ from ...benchmark.evaluate import load_descriptors
 from ...benchmark.files import load_set
 from ...benchmark.metrics import evaluate_descriptors
 from ...errors import EINetError
+from ...evaluate.run import Evaluation
 from ...nuscenes import CONDITIONS, NuScenesReader
+from ...runs import Run
 from ..budgets import FLOOR
 from ..workspace import Workspace
 
@@ -25,7 +27,7 @@ from ..workspace import Workspace
 def descriptors_of(ws: Workspace, name: str, seed: int) -> Path:
     """The test descriptors of a training-free descriptor (WORK/floor) or of a row's run of `seed`."""
     path = ws.floor / f"{name}-test" / "descriptors.npz" if name in FLOOR else \
-        ws.run(name, seed) / "eval-test" / "descriptors.npz"
+        Run(ws.run(name, seed)).eval_dir(Evaluation("test").folder()) / "descriptors.npz"
     if not path.is_file():
         raise EINetError(f"{path}: not there; run `einet study learning --work {ws.root}` for {name!r} first")
     return path
