@@ -78,9 +78,10 @@ class Budget:
             raise EINetError(f"budget {self.name}: unknown table(s) {bad}; choose from {', '.join(TABLES)}")
 
     def supervised_rows(self) -> tuple[str, ...]:
-        """Every row trained on the supervised split (Tables I and II, and those Table III and the protocol
-        rescoring read), once each: in the schedules' order, variants after."""
-        wanted = dict.fromkeys(r for t in ("I", "II", "III", "protocol") for r in self.rows.get(t, ()))
+        """Every row the budget's tables train on the supervised split (Tables I and II, and those Table III and
+        the protocol rescoring read), once each: in the schedules' order, variants after."""
+        tables = [t for t in ("I", "II", "III", "protocol") if t in self.tables]
+        wanted = dict.fromkeys(r for t in tables for r in self.rows.get(t, ()))
         return tuple([m for m in self.schedules if m in wanted] + [v for v in wanted if v not in self.schedules])
 
     def with_tables(self, tables: tuple[str, ...]) -> Budget:

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..errors import EINetError
 from ..io import write_bytes, write_json
 from . import generalisation, protocol, runtime, verdict
 from .budgets import Budget
@@ -53,7 +54,7 @@ def run_budget(budget: Budget, where: Where, progress: bool = True) -> dict:
     """Make every table of the budget; {"sections": {table: markdown}, "payloads": {table: payload},
     "minutes": {table: minutes this call}}."""
     if budget.world is None and where.dataroot is None:
-        raise ValueError(f"budget {budget.name} makes no world: give the data (--dataroot)")
+        raise EINetError(f"budget {budget.name} makes no world: give the data (--dataroot)")
     check_models(budget)
     ws, tables = workspace(budget, where), set(budget.tables)
     sections, payloads, minutes = {}, {}, {}
