@@ -2,6 +2,7 @@
 --version meaning the table folder in every subcommand."""
 
 import argparse
+from dataclasses import replace
 
 import pytest
 
@@ -53,6 +54,20 @@ def test_lists_are_comma_separated_and_booleans_switch_both_ways():
     assert parse("benchmark", "evaluate", "--split", "s", "--descriptors", "x.npz", "--n", "1,3").n == (1, 3)
     with pytest.raises(SystemExit):
         parse("benchmark", "evaluate", "--split", "s", "--descriptors", "x.npz", "--n", "1,x")
+
+
+def test_condition_weights_reach_the_training_config():
+    from einet.cli.train import condition_weights
+    from einet.errors import EINetError
+
+    args = parse("train", "--dataroot", "d", "--split", "s", "--cache", "c", "--out", "o",
+                 "--condition-weights", "night=4,rain=2")
+    cfg = config_from_args(TrainConfig, args, TRAIN_HELP, condition_weights=condition_weights(args.condition_weights))
+    assert cfg.condition_weights == {"night": 4.0, "rain": 2.0}
+    with pytest.raises(EINetError, match="expected COND=WEIGHT"):
+        condition_weights(("night:4",))
+    with pytest.raises(EINetError, match="condition_weights"):
+        replace(cfg, condition_weights=condition_weights(("dusk=2",)))
 
 
 def test_version_is_the_table_folder_and_is_inferred(micro_world, tmp_path, capsys):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from .common import add_dataroot_args, preset_help, workers_help
-from .options import add_config_options, add_override_arg, config_from_args, parse_overrides
+from .options import add_config_options, add_override_arg, comma_list, config_from_args, parse_overrides
 
 # TrainConfig's fields as options (types and defaults come from the dataclass).
 TRAIN_HELP = {
@@ -56,6 +56,9 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="run folder")
     add_config_options(p, TrainConfig, TRAIN_HELP, choices=CHOICES)
     add_override_arg(p, "change one field of the model's preset config")
+    p.add_argument("--condition-weights", type=comma_list(), default=(), metavar="COND=W,...",
+                   help="draw the training tuples whose query is at night, in rain or by day this many times as "
+                        "often (e.g. night=4; the others 1; default: every tuple once an epoch, in turn)")
     p.add_argument("--pretrained", default=None, metavar="imagenet|none|PATH",
                    help="the image encoder's initialisation: imagenet (torchvision's weights from torch's cache; "
                         "never downloaded), none (random) or a state-dict file (default: the preset's, ImageNet "
@@ -71,9 +74,23 @@ def run(args) -> int:
     from ..train.config import TrainConfig
     from ..train.trainer import train
 
-    cfg = config_from_args(TrainConfig, args, TRAIN_HELP)
+    cfg = config_from_args(TrainConfig, args, TRAIN_HELP, condition_weights=condition_weights(args.condition_weights))
     overrides = {**parse_overrides(args.overrides), **pretrained_override(cfg.model, args.pretrained)}
     result = train(RunData(args.dataroot, args.version, args.split, args.cache), args.out, cfg, resume=args.resume,
                    progress=not args.quiet, overrides=overrides)
     print(json.dumps(result["epochs"][-1] if result["epochs"] else {}))
     return 0
+
+
+def condition_weights(items: tuple[str, ...]) -> dict:
+    """('night=4', ...) -> {"night": 4.0, ...} (TrainConfig refuses an unknown condition or a weight <= 0)."""
+    from ..errors import EINetError
+
+    weights = {}
+    for item in items:
+        condition, _, value = item.partition("=")
+        try:
+            weights[condition.strip()] = float(value)
+        except ValueError:
+            raise EINetError(f"--condition-weights {item!r}: expected COND=WEIGHT, e.g. night=4") from None
+    return weights

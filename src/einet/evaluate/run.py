@@ -112,12 +112,13 @@ def evaluate_model(model, name: str, source: FrameSource, split: str | Path, out
 
 def evaluate_run(run: str | Path, data: RunData, ev: Evaluation = Evaluation(), epoch: int | None = None,
                  out: str | Path | None = None, known: dict | None = None) -> dict:
-    """A run's checkpoint (the latest by default) on `data`'s split; writes to OUT (default RUN/eval-<query
-    set>). `data.cache` is the run's own (`Run.trained_cache`) or another dataroot's, preprocessed with the same
-    settings (the model refuses others). `known`: descriptors of this checkpoint to reuse (describe_split)."""
+    """A run's checkpoint (the latest by default) on `data`'s split; writes to OUT (default
+    RUN/eval-<Evaluation.folder()>). `data.cache` is the run's own (`Run.trained_cache`) or another dataroot's,
+    preprocessed with the same settings (the model refuses others). `known`: descriptors of this checkpoint to
+    reuse (describe_split)."""
     run = Run(run)
     model, epoch = run.load_model(epoch)
     info = run.info()
-    return evaluate_model(model, info["model"], data.frames(), data.split, out or run.eval_dir(ev.query_set), ev,
+    return evaluate_model(model, info["model"], data.frames(), data.split, out or run.eval_dir(ev.folder()), ev,
                           info={"run": str(run.path), "epoch": epoch, "preset": info["preset"],
                                 "weights_sha256": run.weights_sha256(epoch)}, known=known)

@@ -53,8 +53,9 @@ def zero_shot_data(ws: Workspace, world: str | None, workers: int = -1, progress
 
 
 def zero_shot_split(ws: Workspace, caches: list[Path], workers: int = -1, progress: bool = True,
-                    world: str | None = WORLD) -> tuple[Path, dict[Path, Path]]:
-    """(WORK/zero-shot/split, {a run's cache: the zero-shot cache of the same config}), each made on first use."""
+                    world: str | None = WORLD) -> tuple[Path, Path, dict[Path, Path]]:
+    """(the zero-shot dataroot, WORK/zero-shot/split, {a run's cache: the zero-shot cache of the same config}),
+    each made on first use."""
     root = zero_shot_root(ws)
     world = zero_shot_data(ws, world, workers, progress)
     split = ensure_split(NuScenesReader(world, ws.version), str(world), ws.version,
@@ -64,7 +65,7 @@ def zero_shot_split(ws: Workspace, caches: list[Path], workers: int = -1, progre
         cfg = CacheConfig.from_manifest(load_cache_manifest(cache), cache)
         mine[cache] = root / cfg.folder_name()
         preprocess(world, ws.version, split, mine[cache], cfg, workers=workers, progress=progress)
-    return split, mine
+    return world, split, mine
 
 
 def location_scores(result: dict) -> dict:
@@ -86,9 +87,8 @@ def generalisation_scores(ws: Workspace, models: tuple[str, ...], seeds: tuple[i
     queries}}."""
     runs = [(name, seed, *scored_run(ws, name, seed)) for name in models for seed in seeds]
     own = ws.cache()
-    split, caches = zero_shot_split(ws, [run.trained_cache() for _, _, run, _, _ in runs] + [own], workers,
-                                    progress, world)
-    dataroot = zero_shot_data(ws, world, workers, progress)
+    dataroot, split, caches = zero_shot_split(ws, [run.trained_cache() for _, _, run, _, _ in runs] + [own],
+                                              workers, progress, world)
     ev = Evaluation("test", LOCATIONS, ns=NS, figure=False, workers=workers)
     rows = []
     for name, seed, run, epoch, clean in runs:

@@ -22,7 +22,9 @@ from .workspace import Workspace
 def summarise(cfg: TableConfig, ws: Workspace, found: dict) -> dict:
     """The payload of a finished table: found["runs"][(row, seed)] from `one_run`, found["floor"][name] from
     `floor_scores`, found["untrained"][row] from `init_scores`."""
-    done, floor, loc = found["runs"], found["floor"], ws.location
+    done, loc = found["runs"], ws.location
+    # In the budget's order, not the order the pool finished them in (the report must not depend on timing).
+    floor = {name: found["floor"][name] for name in cfg.budget.floor if name in found["floor"]}
 
     def recall(result: dict, n: int) -> float:
         return _recall(result, n, loc)
@@ -53,7 +55,8 @@ def summarise(cfg: TableConfig, ws: Workspace, found: dict) -> dict:
         "rows": {r.name: [[recall(done[r.name, s]["test"], n) for n in curve_ns] for s in cfg.seeds] for r in cfg.rows},
         "floor": {name: [recall(floor[name]["test"], n) for n in curve_ns] for name in floor}}
     extra = {"recall_curves": recall_curves} if recall_curves else {}
-    untrained = {name: {str(n): recall(result, n) for n in NS} for name, result in found["untrained"].items()}
+    untrained = {r.name: {str(n): recall(found["untrained"][r.name], n) for n in NS} for r in cfg.rows
+                 if r.name in found["untrained"]}
     extra.update({"untrained": untrained} if untrained else {})
     return {"seeds": list(cfg.seeds), "scheme": cfg.scheme, **extra, "budget": cfg.budget.name, "location": loc,
             "protocol": ws.protocol,
