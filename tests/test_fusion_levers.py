@@ -16,6 +16,7 @@ from einet.models.einet.late_fusion import drop_one_branch
 from einet.models.handcrafted import ScanContextLidar
 from einet.models.summary import example_batch
 from einet.nuscenes import NuScenesReader
+from einet.spec import IMAGENET_MEAN, IMAGENET_STD
 from einet.train.config import TrainConfig
 from einet.train.trainer import make_optimizer
 
@@ -74,6 +75,37 @@ def test_late_fusion_concatenates_the_unit_branches_and_the_gate_starts_at_one()
     model.cfg = model.cfg.__class__(**{**model.cfg.__dict__, "output_branch": "polar"})
     with torch.no_grad():
         assert torch.allclose(model(batch)["descriptor"], branches["polar"], atol=1e-6)
+
+
+def test_a_dark_query_is_ranked_by_its_lidar_parts_alone_and_a_bright_one_as_the_database():
+    """The dark-query rule: a frame whose images are dark has its appearance part zeroed in its query
+    descriptor (not renormalised), so against unit database descriptors its L2 ranking is the ranking by the
+    range and polar parts alone; a bright frame's query descriptor is its database descriptor."""
+    from einet.runs.describe import descriptor_of
+
+    model = build(fusion_gate=False, dark_query_luminance=0.29).eval()
+    batch = example_batch(model, 4)
+    mean = torch.tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1)
+    std = torch.tensor(IMAGENET_STD).view(1, 1, 3, 1, 1)
+    level = torch.tensor([0.1, 0.45, 0.2, 0.6]).view(4, 1, 1, 1, 1)  # frames 0 and 2 dark, 1 and 3 not
+    batch["images"] = ((level + 0.05 * torch.randn_like(batch["images"])).clamp(0, 1) - mean) / std
+    with torch.no_grad():
+        out = model(batch)
+    assert torch.equal(descriptor_of(out, "database"), out["descriptor"])
+    query, full = descriptor_of(out, "query"), out["descriptor"]
+    r, a = (out["branches"][b].shape[1] for b in ("range", "appearance"))
+    assert torch.equal(query[[1, 3]], full[[1, 3]])
+    assert torch.count_nonzero(query[[0, 2], r:r + a]) == 0
+    assert torch.equal(query[[0, 2], :r], full[[0, 2], :r]) and torch.equal(query[[0, 2], r + a:], full[[0, 2], r + a:])
+    database = torch.nn.functional.normalize(torch.randn(50, full.shape[1]), dim=1)
+    def lidar(d):
+        return torch.cat([d[:, :r], d[:, r + a:]], 1)
+
+    lidar_parts = lidar(query) @ lidar(database).T
+    l2 = torch.cdist(query, database)
+    assert torch.equal(l2[[0, 2]].argsort(1), (-lidar_parts[[0, 2]]).argsort(1))
+    with pytest.raises(EINetError, match="role"):
+        descriptor_of(out, "map")
 
 
 def test_dropout_zeroes_one_whole_branch_at_its_rate():
@@ -153,6 +185,9 @@ def test_submodules_train_at_their_own_learning_rate():
     (dict(lr_scale={"cameras": 0.1}), "lr_scale"),
     (dict(output_branch="bev"), "output_branch"),
     (dict(polar_harmonics=40), "polar_harmonics"),
+    (dict(dark_query_luminance=1.5), "dark_query_luminance"),
+    (dict(dark_query_luminance=0.3, fusion="project", polar_branch=False, fusion_gate=False, branch_loss_weights={}),
+     "dark_query_luminance"),
 ])
 def test_bad_lever_settings_are_refused_naming_the_field(overrides, field):
     with pytest.raises(EINetError, match=field):

@@ -31,7 +31,7 @@ def run(args) -> int:
     out = output_in(args.out, f"{recognizer.name}.onnx")
     batch = example_batch(model)
     theirs = recognizer.describe({k: (v[:1] if not isinstance(v, dict) else {c: t[:1] for c, t in v.items()})
-                                  for k, v in batch.items()})
+                                  for k, v in batch.items()}, role="database")  # the ONNX graph's output
     if not np.isfinite(theirs).all():  # checked before anything is written: an existing --out stays as it is
         raise EINetError(f"{recognizer.name}: the descriptor of the example frame is not finite (the weights may be "
                          f"NaN: a diverged run); no model was exported, {out} is unchanged")

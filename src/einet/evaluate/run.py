@@ -54,30 +54,32 @@ class Evaluation:
 
 def describe_split(model, source: FrameSource, split: Path, ev: Evaluation, known: dict | None = None
                    ) -> dict[str, np.ndarray]:
-    """token -> descriptor of every database and query frame. `known` (token -> vector from the same model,
-    e.g. another query set's descriptors.npz) is reused for clean frames, not described again: all of them,
-    or the database's when the queries are degraded or swapped."""
+    """token -> descriptor of every database and query frame, the queries described as queries (a model may
+    describe a frame otherwise as a query: models/base.py); a frame in both sets is scored as a query.
+    `known` (token -> vector from the same model, e.g. another query set's descriptors.npz) is reused for
+    clean frames, not described again: all of them, or the database's when the queries are degraded or
+    swapped."""
     database = sorted({t for loc in ev.locations for t in load_set(split, loc, "database").tokens})
     queries = sorted({t for loc in ev.locations for t in load_set(split, loc, ev.query_set).tokens})
-    if ev.degrade or ev.swap:  # the queries changed; a query also in the database stays clean there
-        changed, net = source, model
-        if ev.degrade:
-            changed = DegradedFrames(changed, parse_degradations(ev.degrade))
-        if ev.swap:
-            net, changed = swapped(model, changed, ev.swap, far_partners(split, ev.locations, ev.query_set))
-        database = [t for t in database if t not in set(queries)]
-        return {**described_clean(model, source, database, known, ev.workers),
-                **dict(zip(queries, describe(net, changed, queries, workers=ev.workers,
-                                             request=request_for(model))))}
-    return described_clean(model, source, sorted(set(database) | set(queries)), known, ev.workers)
+    database = [t for t in database if t not in set(queries)]
+    table = described_clean(model, source, database, known, ev.workers)
+    if not (ev.degrade or ev.swap):
+        return {**table, **described_clean(model, source, queries, known, ev.workers, role="query")}
+    changed, net = source, model  # the queries changed
+    if ev.degrade:
+        changed = DegradedFrames(changed, parse_degradations(ev.degrade))
+    if ev.swap:
+        net, changed = swapped(model, changed, ev.swap, far_partners(split, ev.locations, ev.query_set))
+    return {**table, **dict(zip(queries, describe(net, changed, queries, workers=ev.workers,
+                                                  request=request_for(model), role="query")))}
 
 
-def described_clean(model, source: FrameSource, tokens: list[str], known: dict | None, workers: int
-                    ) -> dict[str, np.ndarray]:
-    """token -> descriptor of clean frames, taken from `known` where it has them."""
+def described_clean(model, source: FrameSource, tokens: list[str], known: dict | None, workers: int,
+                    role: str = "database") -> dict[str, np.ndarray]:
+    """token -> descriptor of clean frames in `role`, taken from `known` where it has them."""
     known = known or {}
     missing = [t for t in tokens if t not in known]
-    described = dict(zip(missing, describe(model, source, missing, workers=workers))) if missing else {}
+    described = dict(zip(missing, describe(model, source, missing, workers=workers, role=role))) if missing else {}
     return {t: known[t] if t in known else described[t] for t in tokens}
 
 

@@ -26,6 +26,9 @@ def scored_ns(scheme: str) -> tuple[int, ...]:
 
 OT_STEPS = {k: SCHEDULES["ot"][k] for k in ("epochs", "steps_per_epoch")}
 POLAR_LOSSES = {"range": 0.5, "appearance": 0.5, "polar": 0.5}
+# The dark-query threshold, from the study's training split (medium world, 64 x 32 images): its night frames'
+# mean luminance is at most 0.21, its day and rain frames' at least 0.37; this is about midway.
+DARK = 0.29
 # name -> (model, config overrides, schedule changes).
 VARIANTS = {
     "einet_264": ("einet", {"column_pool": 4}, {}),  # the range-image columns as OT's tiny preset reads them
@@ -66,6 +69,10 @@ VARIANTS = {
         # The gate with its own loss: pulled towards the branches that place each tuple (late_fusion.py).
         "polar_gate_loss": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "fusion_gate": True,
                             "lr_scale": {"gate": 30.0}, "gate_loss_weight": 1.0},
+        # A night query leaves its appearance part out (late_fusion.py::dark_query): ranked by its LiDAR parts.
+        "polar_dark": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "dark_query_luminance": DARK},
+        "polar_drop_dark": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES,
+                            "branch_dropout": {"appearance": 0.3}, "dark_query_luminance": DARK},
     }.items()},
     # Night tuples drawn four times as often (a tenth of the training queries are at night): the gate and the
     # branches see night as often as rain.

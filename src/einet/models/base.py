@@ -6,6 +6,9 @@
 - `input_spec`: the sizes it reads (`einet.spec.InputSpec`): the camera images' working resolution (None for
   LiDAR-only models), the LiDAR range image and, for EINet, its pseudo range image; the loader checks the
   cache against it;
+- forward's outputs: "descriptor" always; "query_descriptor" where a frame is described otherwise as a query
+  than as a database frame (EINet+'s `dark_query_luminance`); `einet.runs.describe(..., role="query")` reads
+  it, and falls back to "descriptor";
 - `descriptor_norm`: the L2 norm of every descriptor (1 for most; CVTNet's 768-d is three unit vectors,
   √3), or None where the original leaves it free (AdaFusion);
 - `training_loss(outputs, batch, positives, negatives, generator)`: the model's own objective on a batch of

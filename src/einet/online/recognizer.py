@@ -23,6 +23,7 @@ from ..io import check_output, writer_lock
 from ..models import create_model, model_class
 from ..nuscenes import Frame, NuScenesReader
 from ..runs import Run, describe, to_device
+from ..runs.describe import descriptor_of
 from ..spec import check_batch, request_for
 from .index import FaissBackend, QdrantBackend, check_index_options, index_params, new_backend
 from .live import LiveFrames
@@ -90,12 +91,13 @@ class PlaceRecognizer:
 
     # -- descriptors ---------------------------------------------------------------------------------
 
-    def describe(self, batch: dict) -> np.ndarray:
+    def describe(self, batch: dict, role: str = "query") -> np.ndarray:
         """(B, D) float32 descriptors of a batch dict of model inputs (checked against the model's input spec:
-        a missing key, a wrong dtype or shape, or values that are not finite are refused, naming the key)."""
+        a missing key, a wrong dtype or shape, or values that are not finite are refused, naming the key), as
+        queries (a live frame looking for its place) or, `role="database"`, as map frames."""
         check_batch(batch, request_for(self.model))
         with torch.no_grad():
-            return self.model(to_device(batch, self.device))["descriptor"].float().cpu().numpy()
+            return descriptor_of(self.model(to_device(batch, self.device)), role).float().cpu().numpy()
 
     def describe_frames(self, reader: NuScenesReader, frames: list[Frame], batch_size: int = 8,
                         progress: bool = False, workers: int = -1) -> np.ndarray:

@@ -11,12 +11,22 @@ from ..errors import EINetError
 from ..spec import FrameRequest, request_for
 from .device import to_device
 
+ROLES = ("database", "query")
+
+
+def descriptor_of(outputs: dict, role: str = "database") -> torch.Tensor:
+    """The descriptor a frame has in `role`: its "query_descriptor" as a query where the model makes one."""
+    if role not in ROLES:
+        raise EINetError(f"describe: role must be one of {', '.join(ROLES)}, got {role!r}")
+    return outputs.get("query_descriptor", outputs["descriptor"]) if role == "query" else outputs["descriptor"]
+
 
 def describe(model, source: FrameSource, tokens: list[str], batch_size: int = 8, progress: str | None = None,
-             workers: int = -1, request: FrameRequest | None = None) -> np.ndarray:
+             workers: int = -1, request: FrameRequest | None = None, role: str = "database") -> np.ndarray:
     """(len(tokens), D) float32 descriptors, in eval mode, on the model's device, the frames read by `workers`
     loading processes (-1: the default, 0: this one); `progress` names a bar; `request`: what to read
-    (default: what the model reads)."""
+    (default: what the model reads); `role`: the frames as database frames or as queries (descriptor_of)."""
+    descriptor_of({"descriptor": None}, role)  # a bad role is refused before any frame is read
     device = next(iter(model.parameters()), torch.zeros(0)).device
     was_training = model.training
     model.eval()
@@ -24,7 +34,7 @@ def describe(model, source: FrameSource, tokens: list[str], batch_size: int = 8,
     batches = frame_loader(FrameDataset(source, tokens, request or request_for(model)), batch_size, workers, device)
     with torch.no_grad():
         for batch in tqdm(batches, desc=progress, disable=progress is None, leave=False):
-            out.append(model(to_device(batch, device))["descriptor"].float().cpu().numpy())
+            out.append(descriptor_of(model(to_device(batch, device)), role).float().cpu().numpy())
     model.train(was_training)
     vectors = np.concatenate(out) if out else np.zeros((0, 0), np.float32)
     bad = ~np.isfinite(vectors).all(axis=1)

@@ -20,7 +20,7 @@ def validate(model, source: FrameSource, split: Path, locations=(), workers: int
         if len(val) == 0 or len(db) == 0:
             continue
         r = evaluate_descriptors(describe(model, source, db.tokens, workers=workers),
-                                 describe(model, source, val.tokens, workers=workers), val.ground_truth)
+                                 describe(model, source, val.tokens, workers=workers, role="query"), val.ground_truth)
         results.append(r.recall_at)
         weights.append(r.queries)
     if not results:

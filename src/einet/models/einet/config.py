@@ -63,6 +63,9 @@ class EINetConfig:
     branch_loss_weights: dict = field(default_factory=dict)  # branch -> weight of its own triplet loss
     branch_dropout: dict = field(default_factory=dict)  # branch -> probability it is zeroed for a step
     lr_scale: dict = field(default_factory=dict)  # submodule (camera, appearance_path, ...) -> x learning rate
+    # A query frame whose six views' mean luminance (0..1, the images before their normalisation) is below this
+    # leaves its appearance part out of its query descriptor (late_fusion.py::dark_query); 0: off.
+    dark_query_luminance: float = 0.0
     output_branch: str = ""  # "": the fused descriptor; a branch's name: that branch's alone (evaluation)
     loss_weights: dict = field(default_factory=lambda: {"depth": 0.01, "triplet": 1.0, "reprojection": 0.01})
     depth_reduction: str = "mean"  # L_d over its points: "mean" (the weights' scale) or "sum" (as printed)
@@ -129,6 +132,10 @@ class EINetConfig:
         bad = [f"{k}={v!r}" for k, v in self.lr_scale.items() if not (isinstance(v, int | float) and v > 0)]
         if bad:
             raise EINetError(f"EINet config: 'lr_scale' factors must be positive numbers, got {', '.join(bad)}")
+        if not 0 <= self.dark_query_luminance < 1 or (self.dark_query_luminance and (
+                self.fusion != "concat" or not self.appearance_path)):
+            raise EINetError(f"EINet config: 'dark_query_luminance' must be in [0, 1) and needs fusion='concat' "
+                             f"with the appearance path, got {self.dark_query_luminance!r}")
         if self.output_branch and self.output_branch not in self.branches:
             raise EINetError(f"EINet config: 'output_branch' must be one of {', '.join(self.branches)} (or empty), "
                              f"got {self.output_branch!r}")

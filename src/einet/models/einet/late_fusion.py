@@ -11,13 +11,22 @@ calls it the dominating modality problem). The levers here, each a config field:
   `gate_loss_weight` gives it a loss of its own (loss.py::gate_loss): its normalised weights pulled towards
   the branches that place the frame's tuple;
 - `branch_dropout`: at training, a whole branch's descriptor zeroed for the step's batch with a probability
-  per branch, so the others must place the frame alone.
+  per branch, so the others must place the frame alone;
+- `dark_query_luminance`: a query frame too dark for its cameras (night) is described without its appearance
+  part, a rule of retrieval rather than of training. Why on the query side only: against a database of unit
+  descriptors, the L2 ranking of a query q is the ranking of q . d, so a query whose appearance part is zero
+  (and not renormalised) is ranked by its range and polar parts alone, whatever the database frames' cameras
+  saw. Zeroing it on both sides instead gives the dark database frames a different norm (or, renormalised,
+  more weight on the parts they share with a dark query), and a night query then finds night frames of other
+  places: measured on the learning benchmark, that loses what the rule wins (docs/learning.md).
 """
 
 from __future__ import annotations
 
 import torch
 from torch import nn
+
+from ...spec import IMAGENET_MEAN, IMAGENET_STD
 
 
 class BrightnessGate(nn.Module):
@@ -53,3 +62,25 @@ def concatenate(branches: dict[str, torch.Tensor], weights: torch.Tensor | None 
     if weights is not None:
         parts = [part * weights[:, i:i + 1] for i, part in enumerate(parts)]
     return nn.functional.normalize(torch.cat(parts, 1), dim=-1)
+
+
+def frame_luminance(images: torch.Tensor) -> torch.Tensor:
+    """(B, V, 3, H, W) ImageNet-normalised images -> (B,) mean luminance (Rec. 601, 0..1) over the views."""
+    mean = images.new_tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1)
+    std = images.new_tensor(IMAGENET_STD).view(1, 1, 3, 1, 1)
+    rgb = (images * std + mean).mean(dim=(1, 3, 4))
+    return rgb @ rgb.new_tensor([0.299, 0.587, 0.114])
+
+
+def dark_query(descriptor: torch.Tensor, branches: dict[str, torch.Tensor], dark: torch.Tensor,
+               name: str = "appearance") -> torch.Tensor:
+    """The fused (concatenated) descriptor with branch `name`'s part zeroed on the `dark` (B,) frames, the
+    other parts kept at their scale (no renormalisation: see the module's docstring)."""
+    start = 0
+    for branch, part in branches.items():
+        if branch == name:
+            keep = torch.ones_like(descriptor)
+            keep[:, start:start + part.shape[1]] = (~dark).to(descriptor.dtype)[:, None]
+            return descriptor * keep
+        start += part.shape[1]
+    raise KeyError(name)

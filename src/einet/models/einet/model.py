@@ -36,7 +36,7 @@ from .bev import PolarHeightBranch
 from .camera import CameraBranch
 from .config import PRESETS, EINetConfig
 from .fusion import CrossModalTransformer
-from .late_fusion import BrightnessGate, concatenate, drop_one_branch
+from .late_fusion import BrightnessGate, concatenate, dark_query, drop_one_branch, frame_luminance
 from .loss import einet_loss
 from .posenet import PoseNet
 from .pseudo_depth import PseudoDepthProjection
@@ -157,8 +157,12 @@ class EINet(PlaceModel):
         if self.polar is not None:
             branches["polar"] = self.polar(batch["lidar_range"][:, 0])
         gate = self.gate(batch["images"]) if self.gate is not None and not self.cfg.output_branch else None
-        return {"descriptor": self.join(branches, gate), "branches": branches, "gate": gate,
-                "depth": camera["depth"], "pseudo_range": pseudo, "encoder_features": camera["encoder_features"]}
+        out = {"descriptor": self.join(branches, gate), "branches": branches, "gate": gate,
+               "depth": camera["depth"], "pseudo_range": pseudo, "encoder_features": camera["encoder_features"]}
+        if self.cfg.dark_query_luminance and not self.cfg.output_branch:
+            dark = frame_luminance(batch["images"]) < self.cfg.dark_query_luminance
+            out["query_descriptor"] = dark_query(out["descriptor"], branches, dark)
+        return out
 
     def join(self, branches: dict[str, torch.Tensor], gate: torch.Tensor | None = None) -> torch.Tensor:
         """The descriptor from the branch descriptors: one branch's alone (`output_branch`), the range
