@@ -73,6 +73,12 @@ VARIANTS = {
         "polar_dark": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "dark_query_luminance": DARK},
         "polar_drop_dark": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES,
                             "branch_dropout": {"appearance": 0.3}, "dark_query_luminance": DARK},
+        # What a dark query rests on, made stronger: the polar branch's own loss at 1 (not 0.5), or twice its
+        # learned channels.
+        "polar_dark_p1": {"polar_branch": True, "branch_loss_weights": {**POLAR_LOSSES, "polar": 1.0},
+                          "dark_query_luminance": DARK},
+        "polar_dark_c32": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "polar_channels": 32,
+                           "dark_query_luminance": DARK},
     }.items()},
     # Night tuples drawn four times as often (a tenth of the training queries are at night): the gate and the
     # branches see night as often as rain.
