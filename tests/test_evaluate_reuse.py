@@ -1,6 +1,7 @@
 """evaluate_model reuses descriptors it is given (another query set's, same model): one database pass."""
 
 import numpy as np
+import pytest
 import torch
 
 import einet.evaluate.run as run_module
@@ -63,3 +64,26 @@ def test_a_swap_after_the_clean_pass_describes_only_the_queries(tiny_train_input
     fresh = evaluate_model(model, "ot", loader, split, tmp_path / "swap-fresh", ev)
     assert len(described) > len(test)
     assert reused["locations"] == fresh["locations"]
+
+
+
+def test_queries_are_described_as_queries_and_the_database_as_database(tiny_train_inputs, tmp_path):
+    """A model whose query descriptor differs (EINet+'s dark-query rule; every frame is dark at this
+    threshold): `einet evaluate` scores the queries with their query descriptors (appearance part zero) and
+    the database with the full ones."""
+    from einet.models.summary import example_batch
+
+    world, split, cache = tiny_train_inputs
+    loader = CachedFrames(NuScenesReader(world, "v1.0-trainval"), cache)
+    torch.manual_seed(0)
+    model = create_model("einet_plus", preset="cpu", image_height=64, image_width=96, cvt_grid=(2, 3),
+                         fusion="concat", polar_branch=True, dark_query_luminance=0.99).eval()
+    with torch.no_grad():
+        dims = [b.shape[1] for b in model(example_batch(model, 1))["branches"].values()]
+    appearance = slice(dims[0], dims[0] + dims[1])
+    evaluate_model(model, "plus", loader, split, tmp_path / "test", Evaluation("test", figure=False, workers=0))
+    table = load_descriptors(tmp_path / "test" / "descriptors.npz")
+    database, test = (load_set(split, "boston-seaport", s).tokens for s in ("database", "test"))
+    assert all(np.count_nonzero(table[t][appearance]) == 0 for t in test)
+    assert all(np.linalg.norm(table[t][appearance]) > 0.1 for t in database)
+    assert all(np.linalg.norm(table[t]) == pytest.approx(1, abs=1e-5) for t in database)
