@@ -61,9 +61,12 @@ def describe_split(model, source: FrameSource, split: Path, ev: Evaluation, know
     swapped."""
     database = sorted({t for loc in ev.locations for t in load_set(split, loc, "database").tokens})
     queries = sorted({t for loc in ev.locations for t in load_set(split, loc, ev.query_set).tokens})
+    clean = not (ev.degrade or ev.swap)
+    if clean and not getattr(model, "query_descriptors", False):  # one pass: a frame is the same in both roles
+        return described_clean(model, source, sorted(set(database) | set(queries)), known, ev.workers)
     database = [t for t in database if t not in set(queries)]
     table = described_clean(model, source, database, known, ev.workers)
-    if not (ev.degrade or ev.swap):
+    if clean:
         return {**table, **described_clean(model, source, queries, known, ev.workers, role="query")}
     changed, net = source, model  # the queries changed
     if ev.degrade:

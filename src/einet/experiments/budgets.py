@@ -95,7 +95,8 @@ BUDGETS = {
     "study": Budget("study", tables=TABLES, seeds=(0, 1, 2), world="medium", zero_shot_world="medium-singapore",
                     schedules=SCHEDULES,
                     rows={"I": (*PAPER_TABLE1, "einet_plus"), "II": PAPER_ABLATION,
-                          "fig3": (*PAPER_FUSION, "einet_plus"), "III": (*PAPER_FUSION, "einet_plus", "plus_polar_dark"),
+                          "fig3": (*PAPER_FUSION, "einet_plus"),
+                          "III": (*PAPER_FUSION, "einet_plus", "plus_polar_dark"),
                           "protocol": (*PAPER_TABLE1, "einet_plus")}),
     # The paper's own settings: ImageNet-initialised paper presets, each model's recipe (optimiser, learning
     # rate, epochs: einet.models.recipe), the paper's protocol, every table on the dataroot's four locations.

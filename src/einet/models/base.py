@@ -8,7 +8,7 @@
   cache against it;
 - forward's outputs: "descriptor" always; "query_descriptor" where a frame is described otherwise as a query
   than as a database frame (EINet+'s `dark_query_luminance`); `einet.runs.describe(..., role="query")` reads
-  it, and falls back to "descriptor";
+  it, and falls back to "descriptor"; `query_descriptors` says whether forward makes one;
 - `descriptor_norm`: the L2 norm of every descriptor (1 for most; CVTNet's 768-d is three unit vectors,
   √3), or None where the original leaves it free (AdaFusion);
 - `training_loss(outputs, batch, positives, negatives, generator)`: the model's own objective on a batch of
@@ -58,6 +58,7 @@ class PlaceModel(nn.Module):
     warmup: str = ""
     warmup_inputs: tuple[str, ...] = ()
     intermediates: dict[str, str] = {}  # swappable inner results: name -> submodule (evaluate/swap.py)
+    query_descriptors: bool = False  # forward also returns "query_descriptor" (a query is described apart)
 
     def __init__(self):
         super().__init__()

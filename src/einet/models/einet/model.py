@@ -123,6 +123,11 @@ class EINet(PlaceModel):
             names["polar"] = "polar"
         return names
 
+    @property
+    def query_descriptors(self) -> bool:
+        """Whether forward returns a "query_descriptor" (the dark-query rule, late_fusion.py::dark_query)."""
+        return bool(self.cfg.dark_query_luminance) and not self.cfg.output_branch
+
     def parameter_groups(self) -> list[dict]:
         """The optimiser's groups: one per submodule the config's `lr_scale` names (its factor), one for the rest."""
         scaled = {name: module for name, module in self.named_children() if name in self.cfg.lr_scale}
@@ -159,7 +164,7 @@ class EINet(PlaceModel):
         gate = self.gate(batch["images"]) if self.gate is not None and not self.cfg.output_branch else None
         out = {"descriptor": self.join(branches, gate), "branches": branches, "gate": gate,
                "depth": camera["depth"], "pseudo_range": pseudo, "encoder_features": camera["encoder_features"]}
-        if self.cfg.dark_query_luminance and not self.cfg.output_branch:
+        if self.query_descriptors:
             dark = frame_luminance(batch["images"]) < self.cfg.dark_query_luminance
             out["query_descriptor"] = dark_query(out["descriptor"], branches, dark)
         return out
