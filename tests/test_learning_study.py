@@ -42,6 +42,19 @@ def test_targets_compare_only_models_that_were_trained():
     assert targets["EINet+ at or above the training-free fusion"] is False
 
 
+def test_a_row_whose_held_out_score_did_not_rise_is_named():
+    def runs(*curves):
+        return [{"seed": s, "steps": list(range(len(c))), "val_ar1": list(c)} for s, c in enumerate(curves)]
+
+    curves = {"ot": runs([30, 40, 45], [32, 38, 44]), "lcpr": runs([30, 25, 28], [31, 33, 29]),
+              "einet": runs([20], [22])}
+    _, targets = check_targets([entry(m, [30, 31]) for m in curves], 80.0, curves)
+    rose = targets["validation AR@1 higher at the last validation than at the first (mean over seeds)"]
+    assert rose == {"ot": True, "lcpr": False, "einet": "not measured (one validation)"}
+    _, targets = check_targets([entry("ot", [30, 31])], 80.0, {"ot": runs([], [])})  # a run without validation
+    assert not any(name.startswith("validation AR@1") for name in targets)
+
+
 def test_the_steps_comparison_compares_the_models_on_ots_schedule():
     assert row("einet_long").steps == row("ot").steps
     table = [entry("ot", [40, 41, 42]), entry("lcpr_long", [43, 43, 43]), entry("einet", [45, 44, 46]),

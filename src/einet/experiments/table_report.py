@@ -46,7 +46,7 @@ def summarise(cfg: TableConfig, ws: Workspace, found: dict) -> dict:
     curves = {r.name: [{k: done[r.name, s][k] for k in ("seed", "steps", "val_ar1")} for s in cfg.seeds]
               for r in cfg.rows}
     fusion = recall(floor["handcrafted_fusion"]["test"], 1) if "handcrafted_fusion" in floor else None
-    spread, targets = check_targets(table, fusion)
+    spread, targets = check_targets(table, fusion, curves)
     queries = next(iter(floor.values()))["test"]["locations"][loc] if floor else {}
     curve_ns = scored_ns(cfg.scheme)
     # Fig. 3's test AR@N against N, per row and seed (and the floor's), where the scheme scores a curve.
@@ -81,9 +81,10 @@ def compared_rows(table: list[dict]) -> dict[str, dict]:
     return {m: e for m, e in picked.items() if e is not None}
 
 
-def check_targets(table: list[dict], fusion: float | None) -> tuple[dict, dict]:
+def check_targets(table: list[dict], fusion: float | None, curves: dict | None = None) -> tuple[dict, dict]:
     """The targets on the table's test AR@1 (seed spread = max - min); "not measured" where a model they
-    compare is not in the table."""
+    compare is not in the table. `curves` (row -> each seed's validation AR@1 per epoch): whether each row's
+    held-out score rose while it trained, so that a row that learnt nothing is named, not left out."""
     spread = {e["model"]: float(np.max(e["ar@1"]) - np.min(e["ar@1"])) for e in table}
     rows = compared_rows(table)
     mean1 = {m: float(np.mean(e["ar@1"])) for m, e in rows.items()}
@@ -107,7 +108,20 @@ def check_targets(table: list[dict], fusion: float | None) -> tuple[dict, dict]:
                                                    else "not measured"),
         "EINet+ at or above the training-free fusion": above_fusion("einet_plus"),
     }
+    rose = {m: learnt(runs) for m, runs in (curves or {}).items()}
+    if any(v is not None for v in rose.values()):
+        targets["validation AR@1 higher at the last validation than at the first (mean over seeds)"] = {
+            m: v if v is not None else "not measured (one validation)" for m, v in rose.items()}
     return spread, targets
+
+
+def learnt(runs: list[dict]) -> bool | None:
+    """Whether the seeds' mean validation AR@1 is higher at the last validation than at the first (None with
+    fewer than two validations)."""
+    curves = [r["val_ar1"] for r in runs if len(r.get("val_ar1") or []) > 1]
+    if not curves:
+        return None
+    return bool(np.mean([c[-1] for c in curves]) > np.mean([c[0] for c in curves]))
 
 
 def markdown(payload: dict) -> str:
