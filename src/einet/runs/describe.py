@@ -14,10 +14,14 @@ from .device import to_device
 ROLES = ("database", "query")
 
 
-def descriptor_of(outputs: dict, role: str = "database") -> torch.Tensor:
-    """The descriptor a frame has in `role`: its "query_descriptor" as a query where the model makes one."""
+def check_role(role: str) -> None:
     if role not in ROLES:
         raise EINetError(f"describe: role must be one of {', '.join(ROLES)}, got {role!r}")
+
+
+def descriptor_of(outputs: dict, role: str = "database") -> torch.Tensor:
+    """The descriptor a frame has in `role`: its "query_descriptor" as a query where the model makes one."""
+    check_role(role)
     return outputs.get("query_descriptor", outputs["descriptor"]) if role == "query" else outputs["descriptor"]
 
 
@@ -26,7 +30,7 @@ def describe(model, source: FrameSource, tokens: list[str], batch_size: int = 8,
     """(len(tokens), D) float32 descriptors, in eval mode, on the model's device, the frames read by `workers`
     loading processes (-1: the default, 0: this one); `progress` names a bar; `request`: what to read
     (default: what the model reads); `role`: the frames as database frames or as queries (descriptor_of)."""
-    descriptor_of({"descriptor": None}, role)  # a bad role is refused before any frame is read
+    check_role(role)  # before any frame is read
     device = next(iter(model.parameters()), torch.zeros(0)).device
     was_training = model.training
     model.eval()

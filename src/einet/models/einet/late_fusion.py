@@ -18,7 +18,8 @@ calls it the dominating modality problem). The levers here, each a config field:
   (and not renormalised) is ranked by its range and polar parts alone, whatever the database frames' cameras
   saw. Zeroing it on both sides instead gives the dark database frames a different norm (or, renormalised,
   more weight on the parts they share with a dark query), and a night query then finds night frames of other
-  places: measured on the learning benchmark, that loses what the rule wins (docs/learning.md).
+  places: computed from a trained model's stored branch descriptors, that loses what the rule wins
+  (docs/learning.md).
 """
 
 from __future__ import annotations
