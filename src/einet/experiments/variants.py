@@ -80,6 +80,10 @@ VARIANTS = {
         "polar_dark_c32": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "polar_channels": 32,
                            "dark_query_luminance": DARK},
     }.items()},
+    # The kept dark-query row on OT's 1,600 steps: does more training lift the LiDAR parts a dark query rests on?
+    "plus_polar_dark_long": ("einet_plus", {"fusion": "concat", "polar_branch": True,
+                                            "branch_loss_weights": POLAR_LOSSES, "dark_query_luminance": DARK},
+                             OT_STEPS),
     # Night tuples drawn four times as often (a tenth of the training queries are at night): the gate and the
     # branches see night as often as rain.
     **{f"plus_{name}_night": ("einet_plus", {"fusion": "concat", **changes}, {"condition_weights": {"night": 4.0}})
