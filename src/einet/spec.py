@@ -18,6 +18,12 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
+def unnormalised(images):
+    """(..., 3, H, W) ImageNet-normalised images (a tensor) -> the RGB they came from, in 0..1."""
+    std = images.new_tensor(IMAGENET_STD).view(3, 1, 1)
+    return images * std + images.new_tensor(IMAGENET_MEAN).view(3, 1, 1)
+
+
 @dataclass(frozen=True)
 class ImageSize:
     """A camera image's working resolution, in pixels; printed and parsed as WIDTHxHEIGHT."""

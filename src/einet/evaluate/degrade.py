@@ -22,7 +22,7 @@ import torch
 from ..data.sources import FrameSource
 from ..errors import EINetError
 from ..nuscenes.schema import CAMERAS
-from ..spec import IMAGENET_MEAN, IMAGENET_STD
+from ..spec import IMAGENET_MEAN, IMAGENET_STD, unnormalised
 
 
 def parse_degradations(text: str) -> list[tuple[str, object]]:
@@ -66,7 +66,7 @@ class DegradedFrames(FrameSource):
 def _rgb(images: torch.Tensor):
     mean = torch.tensor(IMAGENET_MEAN).view(3, 1, 1)
     std = torch.tensor(IMAGENET_STD).view(3, 1, 1)
-    return images * std + mean, lambda rgb: (rgb - mean) / std
+    return unnormalised(images), lambda rgb: (rgb - mean) / std
 
 
 def degrade(inputs: dict, items: list[tuple[str, object]], generator: torch.Generator | None = None) -> dict:

@@ -58,7 +58,7 @@ class PlaceModel(nn.Module):
     warmup: str = ""
     warmup_inputs: tuple[str, ...] = ()
     intermediates: dict[str, str] = {}  # swappable inner results: name -> submodule (evaluate/swap.py)
-    query_descriptors: bool = False  # forward also returns "query_descriptor" (a query is described apart)
+    query_descriptors: bool = False  # forward (eval mode) also returns "query_descriptor": queries described apart
 
     def __init__(self):
         super().__init__()

@@ -18,7 +18,7 @@ import math
 import torch
 from torch import nn
 
-from ..spec import IMAGENET_MEAN, IMAGENET_STD
+from ..spec import unnormalised
 from .base import PlaceModel
 from .layers.polar import SENSOR_HEIGHT, polar_cells
 from .layers.views import pair_opposite_views
@@ -77,11 +77,9 @@ class ColourLayoutCamera(PlaceModel):
     def __init__(self, grid: tuple[int, int] = (4, 8), intensity_weight: float = 0.1, direction_invariant: bool = True):
         super().__init__()
         self.grid, self.intensity_weight, self.direction_invariant = grid, intensity_weight, direction_invariant
-        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 1, 3, 1, 1), persistent=False)
 
     def forward(self, batch: dict) -> dict:
-        rgb = batch["images"] * self.std + self.mean  # (B, 6, 3, H, W) back to 0..1
+        rgb = unnormalised(batch["images"])  # (B, 6, 3, H, W) back to 0..1
         b, v = rgb.shape[:2]
         cells = nn.functional.adaptive_avg_pool2d(rgb.flatten(0, 1), self.grid).view(b, v, 3, -1).clamp(min=1e-3)
         # Chromaticity (the colour with its brightness divided out) carries the facades' hues whatever the

@@ -27,7 +27,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ...spec import IMAGENET_MEAN, IMAGENET_STD
+from ...spec import unnormalised
 
 
 class BrightnessGate(nn.Module):
@@ -67,9 +67,7 @@ def concatenate(branches: dict[str, torch.Tensor], weights: torch.Tensor | None 
 
 def frame_luminance(images: torch.Tensor) -> torch.Tensor:
     """(B, V, 3, H, W) ImageNet-normalised images -> (B,) mean luminance (Rec. 601, 0..1) over the views."""
-    mean = images.new_tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1)
-    std = images.new_tensor(IMAGENET_STD).view(1, 1, 3, 1, 1)
-    rgb = (images * std + mean).mean(dim=(1, 3, 4))
+    rgb = unnormalised(images).mean(dim=(1, 3, 4))
     return rgb @ rgb.new_tensor([0.299, 0.587, 0.114])
 
 

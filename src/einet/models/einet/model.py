@@ -125,7 +125,7 @@ class EINet(PlaceModel):
 
     @property
     def query_descriptors(self) -> bool:
-        """Whether forward returns a "query_descriptor" (the dark-query rule, late_fusion.py::dark_query)."""
+        """Whether forward returns a "query_descriptor" in eval mode (the dark-query rule, late_fusion.py)."""
         return bool(self.cfg.dark_query_luminance) and not self.cfg.output_branch
 
     def parameter_groups(self) -> list[dict]:
@@ -164,7 +164,7 @@ class EINet(PlaceModel):
         gate = self.gate(batch["images"]) if self.gate is not None and not self.cfg.output_branch else None
         out = {"descriptor": self.join(branches, gate), "branches": branches, "gate": gate,
                "depth": camera["depth"], "pseudo_range": pseudo, "encoder_features": camera["encoder_features"]}
-        if self.query_descriptors:
+        if self.query_descriptors and not self.training:  # a rule of retrieval: training never reads it
             dark = frame_luminance(batch["images"]) < self.cfg.dark_query_luminance
             out["query_descriptor"] = dark_query(out["descriptor"], branches, dark)
         return out
