@@ -79,11 +79,18 @@ VARIANTS = {
                           "dark_query_luminance": DARK},
         "polar_dark_c32": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "polar_channels": 32,
                            "dark_query_luminance": DARK},
+        # The polar branch's parameter-free part as the training-free scan context has it, the heights' spectrum
+        # alone (the fill's beside it scores below scan context: docs/learning.md).
+        "polar_dark_h": {"polar_branch": True, "branch_loss_weights": POLAR_LOSSES, "polar_fixed_channels": ("height",),
+                         "dark_query_luminance": DARK},
     }.items()},
     # The kept dark-query row on OT's 1,600 steps: does more training lift the LiDAR parts a dark query rests on?
     "plus_polar_dark_long": ("einet_plus", {"fusion": "concat", "polar_branch": True,
                                             "branch_loss_weights": POLAR_LOSSES, "dark_query_luminance": DARK},
                              OT_STEPS),
+    "plus_polar_dark_h_long": ("einet_plus", {"fusion": "concat", "polar_branch": True,
+                                              "branch_loss_weights": POLAR_LOSSES, "polar_fixed_channels": ("height",),
+                                              "dark_query_luminance": DARK}, OT_STEPS),
     # Night tuples drawn four times as often (a tenth of the training queries are at night): the gate and the
     # branches see night as often as rain.
     **{f"plus_{name}_night": ("einet_plus", {"fusion": "concat", **changes}, {"condition_weights": {"night": 4.0}})

@@ -6,11 +6,13 @@ from above: the range image's points are binned into a polar grid (rings of hori
 of azimuth) holding the highest point above the ground and how full each cell is. A yaw rotation of the
 vehicle is a circular shift of the sectors, so the features are made yaw-invariant by the magnitudes of
 their first Fourier harmonics along the sectors:
-- the grid's own spectrum, as the training-free descriptor has it (no parameters: the branch starts where
-  that descriptor is);
+- the spectrum of the grid's own channels named by `fixed_channels` (no parameters): "height" alone is
+  the training-free scan context's descriptor, so the branch starts where that descriptor is; "fill" beside it
+  (the first setting measured) scores below it, as docs/learning.md shows;
 - the spectrum of learned features: two 3 x 3 convolutions, circular along the sectors;
-the learned part projected to `out_dim`; each part L2-normalised, the two concatenated (2 x rings x harmonics +
-out_dim values; at initialisation half of the branch is the training-free descriptor), L2-normalised.
+the learned part (which reads both channels) projected to `out_dim`; each part L2-normalised, the two
+concatenated (len(fixed_channels) x rings x harmonics + out_dim values; half of the branch's weight on the
+fixed part), L2-normalised.
 """
 
 from __future__ import annotations
@@ -60,22 +62,26 @@ class CircularConv(nn.Module):
         return self.conv(nn.functional.pad(x, (0, 0, 1, 1)))
 
 
+GRID_CHANNELS = ("height", "fill")  # polar_grid's channels, in its order
+
+
 class PolarHeightBranch(nn.Module):
     def __init__(self, spec: RangeImageSpec, grid: tuple[int, int], harmonics: int, channels: int, out_dim: int,
-                 max_range: float = 60.0):
+                 max_range: float = 60.0, fixed_channels: tuple[str, ...] = GRID_CHANNELS):
         super().__init__()
         self.spec, self.grid, self.harmonics, self.max_range = spec, grid, harmonics, max_range
+        self.fixed = [GRID_CHANNELS.index(name) for name in fixed_channels]
         rings = grid[0]
         self.features = nn.Sequential(CircularConv(2, channels), nn.ReLU(inplace=True),
                                       CircularConv(channels, channels), nn.ReLU(inplace=True))
         self.learned = nn.Linear(channels * rings * harmonics, out_dim, bias=False)
-        self.dim = 2 * rings * harmonics + out_dim
+        self.dim = len(self.fixed) * rings * harmonics + out_dim
 
     def forward(self, ranges: torch.Tensor) -> torch.Tensor:
         """(B, H, W) range images -> (B, self.dim) unit-norm descriptor."""
         with torch.no_grad():  # the grid is an input, not a result to differentiate
             grid = polar_grid(ranges, self.spec, *self.grid, self.max_range)
             grid = torch.stack([grid[:, 0] / 10.0, torch.log1p(grid[:, 1])], 1)  # metres/10, log of fill
-        fixed = nn.functional.normalize(sector_spectrum(grid, self.harmonics), dim=-1)
+        fixed = nn.functional.normalize(sector_spectrum(grid[:, self.fixed], self.harmonics), dim=-1)
         learned = nn.functional.normalize(self.learned(sector_spectrum(self.features(grid), self.harmonics)), dim=-1)
         return nn.functional.normalize(torch.cat([fixed, learned], 1), dim=-1)

@@ -92,7 +92,7 @@ class EINet(PlaceModel):
         if cfg.polar_branch:
             spec = replace(LIDAR_RANGE_SPEC, height=cfg.lidar_height, width=cfg.range_width)
             self.polar = PolarHeightBranch(spec, cfg.polar_grid, cfg.polar_harmonics, cfg.polar_channels,
-                                           cfg.descriptor_dim)
+                                           cfg.descriptor_dim, fixed_channels=tuple(cfg.polar_fixed_channels))
         self.gate = BrightnessGate(self.camera.views, len(cfg.branches)) if cfg.fusion_gate else None
         unknown = sorted(set(cfg.lr_scale) - {name for name, module in self.named_children() if module is not None})
         if unknown:
