@@ -63,6 +63,24 @@ def test_the_polar_branch_does_not_change_when_the_vehicle_turns(frames):
     assert torch.allclose(base.norm(dim=1), torch.ones(3), atol=1e-5)
 
 
+def test_the_polar_branch_can_start_as_the_training_free_scan_context(frames):
+    """With the heights' spectrum alone as its parameter-free part, half of the branch's weight is the training-free
+    scan context's descriptor of the same scan (from the range image: a few cells differ, so nearly equal)."""
+    torch.manual_seed(0)
+    branch = PolarHeightBranch(LIDAR_RANGE_SPEC, (20, 60), 6, 8, 32, fixed_channels=("height",)).eval()
+    with torch.no_grad():
+        out = branch(frames["ranges"])
+    fixed = 20 * 6
+    assert out.shape == (3, fixed + 32) and branch.dim == fixed + 32
+    assert torch.allclose(out[:, :fixed].norm(dim=1), torch.full((3,), 0.5 ** 0.5), atol=1e-5)
+    theirs = ScanContextLidar()({"points": frames["points"]})["descriptor"]
+    cosine = (torch.nn.functional.normalize(out[:, :fixed], dim=1) * theirs).sum(1)
+    assert (cosine > 0.97).all(), cosine
+    both = PolarHeightBranch(LIDAR_RANGE_SPEC, (20, 60), 6, 8, 32).eval()
+    with torch.no_grad():
+        assert both(frames["ranges"]).shape == (3, 2 * fixed + 32)
+
+
 def test_late_fusion_concatenates_the_unit_branches_and_the_gate_starts_at_one():
     model = build().eval()
     batch = example_batch(model, 2)
@@ -185,6 +203,8 @@ def test_submodules_train_at_their_own_learning_rate():
     (dict(lr_scale={"cameras": 0.1}), "lr_scale"),
     (dict(output_branch="bev"), "output_branch"),
     (dict(polar_harmonics=40), "polar_harmonics"),
+    (dict(polar_fixed_channels=("height", "colour")), "polar_fixed_channels"),
+    (dict(polar_fixed_channels=()), "polar_fixed_channels"),
     (dict(dark_query_luminance=1.5), "dark_query_luminance"),
     (dict(dark_query_luminance=0.3, fusion="project", polar_branch=False, fusion_gate=False, branch_loss_weights={}),
      "dark_query_luminance"),
