@@ -320,7 +320,7 @@ def test_the_self_supervised_scheme_has_runs_floor_and_report_of_its_own(tiny_wo
     with pytest.raises(EINetError, match="scheme"):
         TableConfig(scheme="unsupervised")
     # AR@1 per test drive (`einet study logs`): the drives' queries weighted back give the total.
-    from einet.experiments.learning.logs import descriptors_of, per_log, spread_by_condition
+    from einet.experiments.learning.logs import descriptors_of, gap_draws, per_log, spread_by_condition
 
     rows = per_log(ws, descriptors_of(ws, "scan_context_lidar", 0))
     total = json.loads((ws.floor / "scan_context_lidar-test" / "results.json").read_text())
@@ -330,5 +330,24 @@ def test_the_self_supervised_scheme_has_runs_floor_and_report_of_its_own(tiny_wo
     assert weighted == pytest.approx(location["recall_at"]["1"])
     assert [r["date"] for r in rows] == sorted(r["date"] for r in rows)
     assert sum(s["logs"] for s in spread_by_condition(rows).values()) == len(rows)
+    if len({r["condition"] for r in rows}) > 1:  # a condition's gap, as measured, is one of its draws
+        condition = next(r["condition"] for r in rows if r["condition"] != "day")
+        draws = gap_draws(rows, condition)
+        assert draws["draws"] >= 1 and draws["of"] == sum(r["condition"] in ("day", condition) for r in rows)
     with pytest.raises(EINetError, match="einet study learning"):
         descriptors_of(ws, "einet", 0)  # a row never trained here
+
+
+def test_a_conditions_gap_is_read_against_every_choice_of_as_many_drives():
+    from einet.experiments.learning.logs import gap_draws
+
+    rows = [{"condition": c, "queries": 10, "ar@1": a}
+            for c, a in [("night", 20.0), ("day", 80.0), ("day", 60.0), ("day", 40.0), ("rain", 0.0)]]
+    draws = gap_draws(rows, "night")
+    assert (draws["draws"], draws["of"], draws["drives"]) == (4, 4, 1)  # the rain drive is not drawn
+    assert draws["measured"] == pytest.approx(60 - 20)
+    gaps = [(200 - a) / 3 - a for a in (20, 80, 60, 40)]  # each drive as the night one against the other three
+    assert draws["mean"] == pytest.approx(sum(gaps) / 4)
+    assert draws["share_within"] == pytest.approx(sum(abs(g) <= 5 for g in gaps) / 4)
+    assert draws["share_above"] == pytest.approx(sum(g > 5 for g in gaps) / 4)
+    assert gap_draws(rows, "fog") == {} and gap_draws(rows[:1], "night") == {}

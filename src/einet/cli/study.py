@@ -103,7 +103,9 @@ def _register_readings(cmds, schedules: dict) -> None:
     lg = cmds.add_parser("logs", help="test AR@1 per drive and its spread by condition",
                          description="AR@1 of each test drive (log) for training-free descriptors or trained rows, "
                                      "from the descriptors the study wrote, and per condition the mean, min and max "
-                                     "over its drives: a condition's AR@1 is the mean of its few drives.")
+                                     "over its drives: a condition's AR@1 is the mean of its few drives; and the "
+                                     "day-minus-condition gap over every other choice of as many drives (for a "
+                                     "descriptor the condition leaves unchanged, which drives were night is a draw).")
     _work_arg(lg)
     lg.add_argument("--models", type=comma_list(unique=True), default=("scan_context_lidar", "colour_layout_camera"),
                     metavar="A,B,...", help="training-free descriptors or rows (default: scan_context_lidar,"
@@ -224,13 +226,14 @@ def run_attribution(args) -> int:
 
 
 def run_logs(args) -> int:
-    from ..experiments.learning.logs import descriptors_of, markdown, per_log, spread_by_condition
+    from ..experiments.learning.logs import descriptors_of, gap_draws, markdown, per_log, spread_by_condition
     from ..experiments.workspace import Workspace
 
     ws, results = Workspace(args.work), {}
     for name in args.models:
         rows = per_log(ws, descriptors_of(ws, name, args.seed))
-        results[name] = {"logs": rows, "by_condition": spread_by_condition(rows)}
+        results[name] = {"logs": rows, "by_condition": spread_by_condition(rows),
+                         "gap_draws": {c: gap_draws(rows, c) for c in ("night", "rain")}}
         print(markdown(name, rows))
     _written(results, args.out, "logs")
     return 0
