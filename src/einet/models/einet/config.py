@@ -8,6 +8,7 @@ from ...errors import EINetError
 from ...geometry import LIDAR_RANGE_SPEC, PSEUDO_RANGE_SPEC
 from ...spec import PAPER_IMAGE_SIZE
 from ..presets import preset_config
+from .bev import GRID_CHANNELS
 
 ENCODERS = ("resnet10_half", "resnet10", "resnet18", "resnet34")
 
@@ -54,7 +55,7 @@ class EINetConfig:
     polar_grid: tuple[int, int] = (20, 60)  # (rings, sectors), as the training-free scan context's
     polar_harmonics: int = 6
     polar_channels: int = 16
-    polar_fixed_channels: tuple[str, ...] = ("height", "fill")  # the grid channels whose own spectrum it keeps
+    polar_fixed_channels: tuple[str, ...] = GRID_CHANNELS  # the grid channels whose own spectrum it keeps
     fusion: str = "project"  # "project": a projection of the branches' concatenation; "concat": late fusion
     fusion_gate: bool = False  # concat only: a weight per branch and frame from the images' brightness
     # The gate's own loss (x this weight): its weights, normalised, pulled towards the branches that place the
@@ -117,9 +118,9 @@ class EINetConfig:
             raise EINetError(f"EINet config: 'polar_grid' must be two positive counts and 'polar_harmonics' at most "
                              f"sectors // 2 + 1, got {self.polar_grid!r}, {self.polar_harmonics!r}")
         fixed = tuple(self.polar_fixed_channels)
-        if not fixed or len(set(fixed)) != len(fixed) or not set(fixed) <= {"height", "fill"}:
-            raise EINetError(f"EINet config: 'polar_fixed_channels' must name height, fill or both, once each, got "
-                             f"{self.polar_fixed_channels!r}")
+        if not fixed or len(set(fixed)) != len(fixed) or not set(fixed) <= set(GRID_CHANNELS):
+            raise EINetError(f"EINet config: 'polar_fixed_channels' must name {' or '.join(GRID_CHANNELS)} or both, "
+                             f"once each, got {self.polar_fixed_channels!r}")
         for name in ("branch_loss_weights", "branch_dropout"):
             values = getattr(self, name)
             unknown = sorted(set(values) - set(self.branches))
