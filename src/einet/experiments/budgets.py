@@ -96,7 +96,7 @@ BUDGETS = {
                     schedules=SCHEDULES,
                     rows={"I": (*PAPER_TABLE1, "einet_plus"), "II": PAPER_ABLATION,
                           "fig3": (*PAPER_FUSION, "einet_plus"),
-                          "III": (*PAPER_FUSION, "einet_plus", "plus_polar_dark"),
+                          "III": (*PAPER_FUSION, "einet_plus", "plus_polar_dark_h"),
                           "protocol": (*PAPER_TABLE1, "einet_plus")}),
     # The paper's own settings: ImageNet-initialised paper presets, each model's recipe (optimiser, learning
     # rate, epochs: einet.models.recipe), the paper's protocol, every table on the dataroot's four locations.
