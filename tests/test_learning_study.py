@@ -351,3 +351,10 @@ def test_a_conditions_gap_is_read_against_every_choice_of_as_many_drives():
     assert draws["share_within"] == pytest.approx(sum(abs(g) <= 5 for g in gaps) / 4)
     assert draws["share_above"] == pytest.approx(sum(g > 5 for g in gaps) / 4)
     assert gap_draws(rows, "fog") == {} and gap_draws(rows[:1], "night") == {}
+    # Too many choices to list (10 of 40 drives): a seeded sample of MAX_DRAWS, the same on every call.
+    from einet.experiments.learning import logs
+
+    many = [{"condition": "night" if i < 10 else "day", "queries": 10, "ar@1": float(i)} for i in range(40)]
+    sampled = gap_draws(many, "night")
+    assert sampled["draws"] == logs.MAX_DRAWS and sampled == gap_draws(many, "night")
+    assert sampled["measured"] == pytest.approx(sum(range(10, 40)) / 30 - sum(range(10)) / 10)

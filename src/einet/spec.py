@@ -24,6 +24,11 @@ def unnormalised(images):
     return images * std + images.new_tensor(IMAGENET_MEAN).view(3, 1, 1)
 
 
+def normalised(rgb):
+    """unnormalised's inverse: (..., 3, H, W) RGB in 0..1 (a tensor) -> ImageNet-normalised images."""
+    return (rgb - rgb.new_tensor(IMAGENET_MEAN).view(3, 1, 1)) / rgb.new_tensor(IMAGENET_STD).view(3, 1, 1)
+
+
 @dataclass(frozen=True)
 class ImageSize:
     """A camera image's working resolution, in pixels; printed and parsed as WIDTHxHEIGHT."""

@@ -22,7 +22,7 @@ import torch
 from ..data.sources import FrameSource
 from ..errors import EINetError
 from ..nuscenes.schema import CAMERAS
-from ..spec import IMAGENET_MEAN, IMAGENET_STD, unnormalised
+from ..spec import normalised, unnormalised
 
 
 def parse_degradations(text: str) -> list[tuple[str, object]]:
@@ -63,12 +63,6 @@ class DegradedFrames(FrameSource):
         return degrade(self.source.frame_inputs(token, request), self.items, torch.Generator().manual_seed(digest))
 
 
-def _rgb(images: torch.Tensor):
-    mean = torch.tensor(IMAGENET_MEAN).view(3, 1, 1)
-    std = torch.tensor(IMAGENET_STD).view(3, 1, 1)
-    return unnormalised(images), lambda rgb: (rgb - mean) / std
-
-
 def degrade(inputs: dict, items: list[tuple[str, object]], generator: torch.Generator | None = None) -> dict:
     """A copy of one frame's `inputs` with the degradations applied (keys it lacks are left alone)."""
     out = dict(inputs)
@@ -84,7 +78,7 @@ def degrade(inputs: dict, items: list[tuple[str, object]], generator: torch.Gene
             if "occupancy" in out:
                 out["occupancy"] = torch.zeros_like(out["occupancy"])
         elif "images" in out:
-            rgb, back = _rgb(out["images"])
+            rgb = unnormalised(out["images"])
             if name == "no-cameras":
                 rgb = torch.zeros_like(rgb)
             elif name == "no-camera":
@@ -95,5 +89,5 @@ def degrade(inputs: dict, items: list[tuple[str, object]], generator: torch.Gene
             else:
                 noise = torch.randn(rgb.shape, generator=generator) * value
                 rgb = (rgb + noise).clamp(0.0, 1.0)
-            out["images"] = back(rgb)
+            out["images"] = normalised(rgb)
     return out
